@@ -1,0 +1,94 @@
+//! The crate's error type: every message names the variable (or the cause) and its value.
+
+use std::fmt;
+
+/// An error of the PKM-Flex model or its tools.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Error {
+    /// A parameter or input outside its valid range.
+    InvalidParameter {
+        /// Name of the parameter, as the user knows it.
+        name: String,
+        /// The offending value, printed.
+        value: String,
+        /// What the value must satisfy.
+        reason: String,
+    },
+    /// A numerical procedure (root finding, eigen solution, Newton) did not succeed.
+    Numerical(String),
+    /// Kinematics: an unreachable or singular pose, or a forward-kinematics failure.
+    Kinematics(String),
+    /// The integrator failed (step size underflow, Newton divergence, ...).
+    Integrator(String),
+    /// Reading or writing a file.
+    Io(String),
+}
+
+impl Error {
+    /// A parameter error naming `name`, its `value` and the `reason` it is refused.
+    pub fn parameter(
+        name: impl Into<String>,
+        value: impl fmt::Display,
+        reason: impl Into<String>,
+    ) -> Self {
+        Error::InvalidParameter {
+            name: name.into(),
+            value: value.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::InvalidParameter {
+                name,
+                value,
+                reason,
+            } => write!(f, "invalid {name} = {value}: {reason}"),
+            Error::Numerical(m) => write!(f, "numerical failure: {m}"),
+            Error::Kinematics(m) => write!(f, "kinematics: {m}"),
+            Error::Integrator(m) => write!(f, "integrator: {m}"),
+            Error::Io(m) => write!(f, "i/o: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {}
+
+impl From<std::io::Error> for Error {
+    fn from(e: std::io::Error) -> Self {
+        Error::Io(e.to_string())
+    }
+}
+
+/// Result with the crate's [`Error`].
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Checks that `value` is finite and strictly positive.
+pub fn require_positive(name: &str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::parameter(name, value, "must be finite and > 0"))
+    }
+}
+
+/// Checks that `value` is finite and non-negative.
+pub fn require_non_negative(name: &str, value: f64) -> Result<f64> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(value)
+    } else {
+        Err(Error::parameter(name, value, "must be finite and >= 0"))
+    }
+}
+
+/// Checks that `value` is finite.
+pub fn require_finite(name: &str, value: f64) -> Result<f64> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(Error::parameter(name, value, "must be finite"))
+    }
+}
