@@ -5,10 +5,12 @@
 //! theory of one link: shape functions, integrals, Rayleigh–Ritz, finite elements),
 //! [`study`] (the paper's single-link shape-function study), [`plot`] (PNG charts).
 
+pub mod cli;
 pub mod error;
+pub mod integrator;
 pub mod link;
 pub mod numerics;
-// pub mod plot;
-// pub mod study;
+pub mod plot;
+pub mod study;
 
 pub use error::{Error, Result};

@@ -145,8 +145,8 @@ mod tests {
         // Exact modes: ∫φ_m''φ_n'' = β⁴ ∫φ_mφ_n for the classical families (no tip terms).
         let sh = shapes("fixed-free:1,fixed-free:2,fixed-free:3", 0.0);
         let ints = ShapeIntegrals::new(&sh, l);
-        for m in 0..3 {
-            let b4 = sh[m].beta().powi(4);
+        for (m, shape) in sh.iter().enumerate() {
+            let b4 = shape.beta().powi(4);
             assert!((ints.curvature[(m, m)] - b4 * l).abs() < 1e-10 * b4 * l);
         }
         let _ = Family::FixedFree;

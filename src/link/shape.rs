@@ -464,7 +464,7 @@ impl ShapeFunction {
             .map(|(i, s)| (i, *s))
             .unwrap_or((0, f64::NAN));
         let smax = svd.singular_values.max();
-        if !(smin <= 1e-8 * smax) {
+        if smin.is_nan() || smin > 1e-8 * smax {
             return Err(Error::Numerical(format!(
                 "{family} mode {k}: boundary matrix not singular at λ = {lambda} \
                  (σ_min/σ_max = {})",

@@ -1,0 +1,142 @@
+//! A small command-line option parser: `--name value` pairs and `--flag`s, with errors
+//! that name the option and its value.
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::str::FromStr;
+
+/// The options given to one command.
+#[derive(Debug, Default)]
+pub struct Args {
+    values: BTreeMap<String, String>,
+    flags: Vec<String>,
+}
+
+impl Args {
+    /// Parses `args`; `flags` lists the options that take no value.
+    pub fn parse(args: &[String], flags: &[&str]) -> Result<Args> {
+        let mut out = Args::default();
+        let mut i = 0;
+        while i < args.len() {
+            let a = &args[i];
+            if !a.starts_with("--") {
+                return Err(Error::parameter(
+                    "argument",
+                    format!("'{a}'"),
+                    "expected an option --name",
+                ));
+            }
+            let (name, inline) = match a.split_once('=') {
+                Some((n, v)) => (n.to_string(), Some(v.to_string())),
+                None => (a.clone(), None),
+            };
+            if flags.contains(&name.as_str()) {
+                if inline.is_some() {
+                    return Err(Error::parameter(&name, a, "is a flag and takes no value"));
+                }
+                out.flags.push(name);
+                i += 1;
+                continue;
+            }
+            let value = match inline {
+                Some(v) => v,
+                None => {
+                    i += 1;
+                    args.get(i)
+                        .cloned()
+                        .ok_or_else(|| Error::parameter(&name, "(missing)", "needs a value"))?
+                }
+            };
+            if out.values.insert(name.clone(), value).is_some() {
+                return Err(Error::parameter(
+                    &name,
+                    "(repeated)",
+                    "given more than once",
+                ));
+            }
+            i += 1;
+        }
+        Ok(out)
+    }
+
+    /// Removes and parses `--name`, if given.
+    pub fn take<T: FromStr>(&mut self, name: &str) -> Result<Option<T>> {
+        match self.values.remove(name) {
+            None => Ok(None),
+            Some(v) => v
+                .parse()
+                .map(Some)
+                .map_err(|_| Error::parameter(name, format!("'{v}'"), "cannot be parsed")),
+        }
+    }
+
+    /// Removes and parses a finite `--name` number, if given.
+    pub fn take_f64(&mut self, name: &str) -> Result<Option<f64>> {
+        match self.take::<f64>(name)? {
+            Some(v) if !v.is_finite() => Err(Error::parameter(name, v, "must be finite")),
+            other => Ok(other),
+        }
+    }
+
+    /// Whether the flag was given (removing it).
+    pub fn flag(&mut self, name: &str) -> bool {
+        let n = self.flags.len();
+        self.flags.retain(|f| f != name);
+        self.flags.len() != n
+    }
+
+    /// Errors on any option that no command consumed.
+    pub fn finish(self) -> Result<()> {
+        if let Some((k, v)) = self.values.into_iter().next() {
+            return Err(Error::parameter(
+                k,
+                format!("'{v}'"),
+                "unknown option for this command",
+            ));
+        }
+        if let Some(f) = self.flags.into_iter().next() {
+            return Err(Error::parameter(
+                f,
+                "(flag)",
+                "unknown option for this command",
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(s: &[&str]) -> Vec<String> {
+        s.iter().map(|x| x.to_string()).collect()
+    }
+
+    #[test]
+    fn parses_values_and_flags() {
+        let mut a = Args::parse(
+            &v(&["--mass-ratio", "0.5", "--json", "--modes=3"]),
+            &["--json"],
+        )
+        .unwrap();
+        assert_eq!(a.take_f64("--mass-ratio").unwrap(), Some(0.5));
+        assert_eq!(a.take::<usize>("--modes").unwrap(), Some(3));
+        assert!(a.flag("--json"));
+        a.finish().unwrap();
+    }
+
+    #[test]
+    fn errors_name_the_option() {
+        let e = Args::parse(&v(&["--modes"]), &[]).unwrap_err().to_string();
+        assert!(e.contains("--modes"), "{e}");
+        let mut a = Args::parse(&v(&["--modes", "x"]), &[]).unwrap();
+        let e = a.take::<usize>("--modes").unwrap_err().to_string();
+        assert!(e.contains("--modes") && e.contains("'x'"), "{e}");
+        let a = Args::parse(&v(&["--bogus", "1"]), &[]).unwrap();
+        assert!(a.finish().unwrap_err().to_string().contains("--bogus"));
+        let mut a = Args::parse(&v(&["--E", "nan"]), &[]).unwrap();
+        assert!(a.take_f64("--E").is_err());
+        assert!(Args::parse(&v(&["stray"]), &[]).is_err());
+    }
+}
