@@ -424,8 +424,8 @@ mod tests {
         for k in 0..6 {
             assert!((qa[k] - q[k]).abs() < 1e-12, "{k}: {} vs {}", qa[k], q[k]);
         }
-        for i in 0..3 {
-            assert!((phi[i] - dep.phi[i]).abs() < 1e-12);
+        for (a, b) in phi.iter().zip(&dep.phi) {
+            assert!((a - b).abs() < 1e-12);
         }
         // A displaced, tilted pose: IK, then FK from the default guess.
         let pos = dep.position + Vector3::new(0.004, -0.003, 0.01);
