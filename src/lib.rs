@@ -3,9 +3,15 @@
 //!
 //! Layers, bottom up: [`numerics`] (quadrature, roots, eigenproblems), [`link`] (beam
 //! theory of one link: shape functions, integrals, Rayleigh–Ritz, finite elements),
-//! [`study`] (the paper's single-link shape-function study), [`plot`] (PNG charts).
+//! [`mechanism`] (3-PPRS kinematics), [`dynamics`] (eq. 18: M_s, h, Q, statics),
+//! [`integrator`] (Radau IIA), [`study`] (the paper's single-link shape-function
+//! study), [`plot`] (PNG charts), [`cli`] (the `pkm` tool).
+
+// Tests read best as "the defaults, with one field changed".
+#![cfg_attr(test, allow(clippy::field_reassign_with_default))]
 
 pub mod cli;
+pub mod dynamics;
 pub mod error;
 pub mod integrator;
 pub mod link;

@@ -1,0 +1,9 @@
+//! Dynamics of the whole machine (MODEL.md Sec. 5, eq. 18): parameters, the model
+//! (M_s, h, Q), static equilibrium and the servo's gravity force.
+
+pub mod model;
+pub mod params;
+pub mod statics;
+
+pub use model::{Loads, MachineModel, Workspace};
+pub use params::{MachineParameters, Masses, Servo, ShapeChoice, TipInertia};

@@ -1,0 +1,703 @@
+//! The rigid–flexible dynamics of the whole machine in independent coordinates
+//! q = (q_a, q_f), eq. (18) in the projection (Kane) form of MODEL.md Sec. 5:
+//!
+//!   M_s(q) u̇ = Q(q, u, t) − h(q, u),   M_s = Σ J_kᵀ m_k J_k + Wᵀ I_pf W,
+//!   h = Σ J_kᵀ m_k (J̇_k u) + Wᵀ (I_pf Ẇ u + ω × I_pf ω).
+//!
+//! Link inertia uses the constant Gram matrix of the shape basis {1, x, φ_m, ψ_m}
+//! (`link::integrals::gram_with_rigid`), so one evaluation costs a 9×9 LU for the
+//! dependent rates, three small link blocks and one n_u×n_u Cholesky solve.
+
+use super::params::MachineParameters;
+use crate::error::{Error, Result};
+use crate::link::integrals::{ShapeIntegrals, gram_with_rigid};
+use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
+use crate::link::shape::{ShapeFunction, TipRatios};
+use crate::link::shape_set::ShapeSet;
+use crate::mechanism::chain::{ChainLayout, S_PHI};
+use crate::mechanism::kinematics::{Mat9xN, Vec9};
+use crate::mechanism::rotation::skew;
+use crate::mechanism::{ACTUATED, CHAINS, DependentState, Mechanism, d_index, theta_index};
+use crate::numerics::eigen::generalized_symmetric;
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+
+/// External loads: the FMU inputs (MODEL.md Sec. 5).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Loads {
+    /// Tangential force of circular actuator i at radius R_b (N).
+    pub f_theta: [f64; 3],
+    /// Force of vertical actuator i (N).
+    pub f_d: [f64; 3],
+    /// Cutting load on the tooltip in {O} (N).
+    pub f_tool: [f64; 3],
+}
+
+impl Loads {
+    /// Checks that every load is finite; names the FMU input otherwise.
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [
+            ("F_theta", &self.f_theta),
+            ("F_d", &self.f_d),
+            ("F_tool", &self.f_tool),
+        ] {
+            for (k, x) in v.iter().enumerate() {
+                if !x.is_finite() {
+                    return Err(Error::parameter(
+                        format!("{name}[{}]", k + 1),
+                        x,
+                        "must be finite",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The shape functions of one machine and their integrals.
+#[derive(Debug, Clone)]
+pub struct LinkShapes {
+    /// In-plane set and functions φ_m.
+    pub in_plane_set: ShapeSet,
+    /// Out-of-plane set and functions ψ_m.
+    pub out_of_plane_set: ShapeSet,
+    /// φ_m.
+    pub in_plane: Vec<ShapeFunction>,
+    /// ψ_m.
+    pub out_of_plane: Vec<ShapeFunction>,
+    /// Single-link Rayleigh–Ritz matrices with the tip load, in-plane.
+    pub single_in: SingleLinkMatrices,
+    /// Single-link Rayleigh–Ritz matrices with the tip load, out-of-plane.
+    pub single_out: SingleLinkMatrices,
+}
+
+/// Everything precomputed for the dynamics of one parameter set.
+#[derive(Debug, Clone)]
+pub struct MachineModel {
+    /// Parameters it was built from.
+    pub params: MachineParameters,
+    /// Mechanism with the shapes' tip values.
+    pub mechanism: Mechanism,
+    /// Rigid mechanism (for the rigid reference tooltip).
+    pub rigid: Mechanism,
+    /// Shapes.
+    pub shapes: LinkShapes,
+    /// Gram matrix ∫ f_a f_b dx of the basis {1, x, φ, ψ}, times ρA.
+    gram: DMatrix<f64>,
+    /// ∫ f_a dx times ρA g.
+    weight: DVector<f64>,
+    /// Link stiffness K_l (modal × modal, block-diagonal in/out).
+    link_stiffness: DMatrix<f64>,
+    /// Link damping C_l.
+    link_damping: DMatrix<f64>,
+    /// Platform principal inertias (body frame).
+    platform_inertia: Matrix3<f64>,
+    /// Constant generalized servo force τ_g.
+    pub tau_g: [f64; ACTUATED],
+}
+
+/// Buffers of one evaluation (allocated once per model).
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    g: Mat9xN,
+    mass: DMatrix<f64>,
+    force: DVector<f64>,
+    e: Vec<Vector3<f64>>,
+    w: Vec<Vector3<f64>>,
+    alpha: Vec<Vector3<f64>>,
+    rates: Vec<f64>,
+    ml: DMatrix<f64>,
+    hl: DVector<f64>,
+    a: DMatrix<f64>,
+    u_dot: DVector<f64>,
+}
+
+/// The kinematic by-products of an evaluation that outputs need.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionSnapshot {
+    /// Dependent rates (φ̇, Ṗ, ω).
+    pub v_dep: Vec9,
+    /// Dependent accelerations (φ̈, P̈, ω̇).
+    pub a_dep: Vec9,
+}
+
+impl MachineModel {
+    /// Builds the model: shapes for the mass ratio, integrals, K_f, C_f and τ_g.
+    pub fn new(params: MachineParameters) -> Result<Self> {
+        params.validate()?;
+        let link = params.link;
+        let (in_set, out_set) = params.shape_sets()?;
+        let r = params.mass_ratio();
+        let (j_in, j_out) = params.tip_inertias();
+        let ml2 = link.mass() * link.length.powi(2);
+        let ratios = |j: f64| TipRatios {
+            mass_ratio: r,
+            inertia_ratio: j / ml2,
+        };
+        let in_plane = in_set.build(ratios(j_in), link.length)?;
+        let out_of_plane = out_set.build(ratios(j_out), link.length)?;
+        let m_tip = params.masses.platform / MachineParameters::LINKS;
+        let single = |shapes: &[ShapeFunction], j: f64| {
+            SingleLinkMatrices::from_integrals(
+                &link,
+                &ShapeIntegrals::new(shapes, link.length),
+                TipLoad {
+                    mass: m_tip,
+                    inertia: j,
+                },
+            )
+        };
+        let single_in = single(&in_plane, j_in);
+        let single_out = single(&out_of_plane, j_out);
+        let tip = |s: &[ShapeFunction]| s.iter().map(|f| f.value(link.length)).collect::<Vec<_>>();
+        let geometry = params.effective_geometry();
+        let mechanism = Mechanism::new(geometry, &tip(&in_plane), &tip(&out_of_plane));
+        let rigid = Mechanism::rigid(geometry);
+        let mut all = in_plane.clone();
+        all.extend(out_of_plane.iter().cloned());
+        let (gram, ints) = gram_with_rigid(&all, link.length);
+        let rho_a = link.mass_per_length();
+        let p_in = in_plane.len();
+        let nf = all.len();
+        let mut link_stiffness = DMatrix::zeros(nf, nf);
+        let mut link_damping = DMatrix::zeros(nf, nf);
+        for (off, s) in [(0, &single_in), (p_in, &single_out)] {
+            let n = s.stiffness.nrows();
+            link_stiffness
+                .view_mut((off, off), (n, n))
+                .copy_from(&s.stiffness);
+            if params.damping_zeta > 0.0 {
+                let c = modal_damping(s, params.damping_zeta)?;
+                link_damping.view_mut((off, off), (n, n)).copy_from(&c);
+            }
+        }
+        let pi = params.platform_inertia();
+        let mut model = MachineModel {
+            mechanism,
+            rigid,
+            shapes: LinkShapes {
+                in_plane_set: in_set,
+                out_of_plane_set: out_set,
+                in_plane,
+                out_of_plane,
+                single_in,
+                single_out,
+            },
+            gram: gram * rho_a,
+            weight: ints * (rho_a * params.gravity),
+            link_stiffness,
+            link_damping,
+            platform_inertia: Matrix3::from_diagonal(&Vector3::new(pi[0], pi[1], pi[2])),
+            tau_g: [0.0; ACTUATED],
+            params,
+        };
+        model.tau_g = super::statics::servo_gravity_force(&model)?;
+        Ok(model)
+    }
+
+    /// Number of independent coordinates n_u.
+    pub fn dofs(&self) -> usize {
+        self.mechanism.independent()
+    }
+
+    /// Layout of one chain.
+    pub fn layout(&self) -> ChainLayout {
+        self.mechanism.layout
+    }
+
+    /// A workspace for [`MachineModel::accelerations`].
+    pub fn workspace(&self) -> Workspace {
+        let n = self.dofs();
+        let l = self.layout();
+        let (nb, ns) = (l.basis(), l.coords());
+        Workspace {
+            g: Mat9xN::zeros(n),
+            mass: DMatrix::zeros(n, n),
+            force: DVector::zeros(n),
+            e: vec![Vector3::zeros(); nb * ns],
+            w: vec![Vector3::zeros(); nb * ns],
+            alpha: vec![Vector3::zeros(); nb],
+            rates: vec![0.0; ns],
+            ml: DMatrix::zeros(ns, ns),
+            hl: DVector::zeros(ns),
+            a: DMatrix::zeros(ns, n),
+            u_dot: DVector::zeros(n),
+        }
+    }
+
+    /// The initial configuration q0 with the given modal coordinates (zero or static).
+    pub fn configuration(&self, q_f: &[f64]) -> Vec<f64> {
+        let mut q = self.params.q0.to_vec();
+        q.extend_from_slice(q_f);
+        q
+    }
+
+    /// Servo and actuator generalized forces on q_a.
+    fn actuator_forces(&self, q: &[f64], u: &[f64], loads: &Loads) -> [f64; ACTUATED] {
+        let s = &self.params.servo;
+        let rb = self.params.geometry.base_radius;
+        let mut tau = [0.0; ACTUATED];
+        for (k, t) in tau.iter_mut().enumerate() {
+            let servo = if s.enabled {
+                s.kp(k) * (self.params.q0[k] - q[k]) - s.kd(k) * u[k] + self.tau_g[k]
+            } else {
+                0.0
+            };
+            let input = if k < 3 {
+                rb * loads.f_theta[k]
+            } else {
+                loads.f_d[k - 3]
+            };
+            *t = servo + input;
+        }
+        tau
+    }
+
+    /// Assembles M_s and Q − h at (q, u) after forward kinematics (`dep` is the warm start
+    /// and is updated). Returns the dependent rates and the convective accelerations γ.
+    fn assemble(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        dep: &mut DependentState,
+        ws: &mut Workspace,
+    ) -> Result<(Vec9, Vec9)> {
+        let mech = &self.mechanism;
+        mech.forward(q, dep)?;
+        let lu = mech.velocity_map(q, dep, &mut ws.g)?;
+        let uv = DVector::from_column_slice(u);
+        let v_dep = Vec9::from_iterator((&ws.g * &uv).iter().copied());
+        let c = mech.constraint_bias(q, u, dep, &v_dep);
+        let gamma = lu
+            .solve(&(-c))
+            .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
+        let n = self.dofs();
+        let layout = self.layout();
+        let (nb, ns) = (layout.basis(), layout.coords());
+        let g = self.params.gravity;
+        ws.mass.fill(0.0);
+        ws.force.fill(0.0);
+
+        // Links.
+        for i in 0..CHAINS {
+            let chain = mech.chain(q, i, dep.phi[i]);
+            chain.velocity_basis(&mut ws.e);
+            mech.local_rates(u, i, v_dep[i], &mut ws.rates);
+            chain.acceleration_basis(&ws.rates, &mut ws.alpha);
+            // W_bk = Σ_a G_ab E_ak.
+            for b in 0..nb {
+                for k in 0..ns {
+                    let mut acc = Vector3::zeros();
+                    for a in 0..nb {
+                        let gab = self.gram[(a, b)];
+                        if gab != 0.0 {
+                            acc += gab * ws.e[a * ns + k];
+                        }
+                    }
+                    ws.w[b * ns + k] = acc;
+                }
+            }
+            // M_l[j][k] = Σ_b E_bj · W_bk;  h_l[j] = Σ_b W_bj · α_b − (gravity)_j.
+            for j in 0..ns {
+                for k in j..ns {
+                    let mut acc = 0.0;
+                    for b in 0..nb {
+                        acc += ws.e[b * ns + j].dot(&ws.w[b * ns + k]);
+                    }
+                    ws.ml[(j, k)] = acc;
+                    ws.ml[(k, j)] = acc;
+                }
+                let mut h = 0.0;
+                let mut grav = 0.0;
+                for b in 0..nb {
+                    h += ws.w[b * ns + j].dot(&ws.alpha[b]);
+                    grav += self.weight[b] * ws.e[b * ns + j].z;
+                }
+                // Local force Q_l − h_l − M_l[:, φ] γ_φ.
+                ws.hl[j] = -grav - h;
+            }
+            for j in 0..ns {
+                ws.hl[j] -= ws.ml[(j, S_PHI)] * gamma[i];
+            }
+            // A = M_l T (ns × n), T: local → global (φ row = G row i).
+            let global = |j: usize| -> Option<usize> {
+                match j {
+                    0 => Some(theta_index(i)),
+                    1 => Some(d_index(i)),
+                    S_PHI => None,
+                    m => Some(mech.modal_offset(i) + m - 3),
+                }
+            };
+            ws.a.fill(0.0);
+            for j in 0..ns {
+                for k in 0..ns {
+                    let mjk = ws.ml[(j, k)];
+                    match global(k) {
+                        Some(gk) => ws.a[(j, gk)] += mjk,
+                        None => {
+                            for c in 0..n {
+                                ws.a[(j, c)] += mjk * ws.g[(i, c)];
+                            }
+                        }
+                    }
+                }
+            }
+            // M_s += Tᵀ A, f += Tᵀ f_l.
+            for j in 0..ns {
+                match global(j) {
+                    Some(gj) => {
+                        for c in 0..n {
+                            ws.mass[(gj, c)] += ws.a[(j, c)];
+                        }
+                        ws.force[gj] += ws.hl[j];
+                    }
+                    None => {
+                        for r in 0..n {
+                            let gr = ws.g[(i, r)];
+                            if gr != 0.0 {
+                                for c in 0..n {
+                                    ws.mass[(r, c)] += gr * ws.a[(j, c)];
+                                }
+                                ws.force[r] += gr * ws.hl[j];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+
+        // Platform + spindle: v_P = G_P u, ω = G_ω u.
+        let m_pf = self.params.masses.platform;
+        let rot = dep.orientation.to_rotation_matrix();
+        let iw = rot.matrix() * self.platform_inertia * rot.matrix().transpose();
+        let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
+        let gp = ws.g.fixed_rows::<3>(3);
+        let gw = ws.g.fixed_rows::<3>(6);
+        let rt = dep.orientation * self.params.geometry.tool_in_platform();
+        let gamma_p = Vector3::new(gamma[3], gamma[4], gamma[5]);
+        let gamma_w = Vector3::new(gamma[6], gamma[7], gamma[8]);
+        let f_p = Vector3::new(0.0, 0.0, -m_pf * g) - m_pf * gamma_p + Vector3::from(loads.f_tool);
+        let moment =
+            -iw * gamma_w - omega.cross(&(iw * omega)) + rt.cross(&Vector3::from(loads.f_tool));
+        let iw_gw = iw * gw;
+        ws.mass.gemm_tr(m_pf, &gp, &gp, 1.0);
+        ws.mass.gemm_tr(1.0, &gw, &iw_gw, 1.0);
+        ws.force.gemv_tr(1.0, &gp, &f_p, 1.0);
+        ws.force.gemv_tr(1.0, &gw, &moment, 1.0);
+
+        // Carriage + column at A_i, slider at C_i; actuators and servo.
+        let ms = &self.params.masses;
+        let rb = self.params.geometry.base_radius;
+        let tau = self.actuator_forces(q, u, loads);
+        for i in 0..CHAINS {
+            let (t, d) = (theta_index(i), d_index(i));
+            ws.mass[(t, t)] += (ms.carriage + ms.column + ms.slider) * rb * rb;
+            ws.mass[(d, d)] += ms.slider;
+            ws.force[d] -= ms.slider * g;
+        }
+        for (k, t) in tau.iter().enumerate() {
+            ws.force[k] += t;
+        }
+        // Elastic and damping forces of the links.
+        let nf = layout.modal();
+        for i in 0..CHAINS {
+            let o = mech.modal_offset(i);
+            for r in 0..nf {
+                let mut f = 0.0;
+                for c in 0..nf {
+                    f += self.link_stiffness[(r, c)] * q[o + c]
+                        + self.link_damping[(r, c)] * u[o + c];
+                }
+                ws.force[o + r] -= f;
+            }
+        }
+        Ok((v_dep, gamma))
+    }
+
+    /// Accelerations u̇ = M_s⁻¹ (Q − h) at (q, u) for the loads; `dep` is the forward
+    /// kinematics warm start (updated). Also returns the dependent rates/accelerations.
+    pub fn accelerations(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        dep: &mut DependentState,
+        ws: &mut Workspace,
+        u_dot: &mut [f64],
+    ) -> Result<MotionSnapshot> {
+        let (v_dep, gamma) = self.assemble(q, u, loads, dep, ws)?;
+        let chol = ws.mass.clone().cholesky().ok_or_else(|| {
+            Error::Numerical("generalized mass matrix M_s is not positive definite".into())
+        })?;
+        ws.u_dot.copy_from(&ws.force);
+        chol.solve_mut(&mut ws.u_dot);
+        if ws.u_dot.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Numerical("non-finite accelerations".into()));
+        }
+        u_dot.copy_from_slice(ws.u_dot.as_slice());
+        let a_dep = Vec9::from_iterator((&ws.g * &ws.u_dot).iter().copied()) + gamma;
+        Ok(MotionSnapshot { v_dep, a_dep })
+    }
+
+    /// The generalized mass matrix M_s(q) (for tests and the modal analysis).
+    pub fn mass_matrix(&self, q: &[f64], dep: &mut DependentState) -> Result<DMatrix<f64>> {
+        let mut ws = self.workspace();
+        let u = vec![0.0; self.dofs()];
+        self.assemble(q, &u, &Loads::default(), dep, &mut ws)?;
+        Ok(ws.mass)
+    }
+
+    /// Q − h at (q, u) (for tests and the modal analysis).
+    pub fn generalized_force(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        dep: &mut DependentState,
+    ) -> Result<DVector<f64>> {
+        let mut ws = self.workspace();
+        self.assemble(q, u, loads, dep, &mut ws)?;
+        Ok(ws.force)
+    }
+
+    /// The generalized forces of the elastic links on q_f: −K_f q_f (for statics).
+    pub fn link_stiffness(&self) -> &DMatrix<f64> {
+        &self.link_stiffness
+    }
+
+    /// Kinetic energy ½ uᵀ M_s u.
+    pub fn kinetic_energy(&self, q: &[f64], u: &[f64], dep: &mut DependentState) -> Result<f64> {
+        let m = self.mass_matrix(q, dep)?;
+        let uv = DVector::from_column_slice(u);
+        Ok(0.5 * uv.dot(&(&m * &uv)))
+    }
+
+    /// Potential energy: strain + gravity (z = 0 at the base plane) + servo spring
+    /// ½ Δqᵀ Kp Δq − τ_gᵀ Δq, Δq = q_a − q0 (FMU.md `energy.potential`). Requires `dep`
+    /// to be the forward kinematics solution at q.
+    pub fn potential_energy(&self, q: &[f64], dep: &DependentState) -> f64 {
+        let mech = &self.mechanism;
+        let layout = self.layout();
+        let nf = layout.modal();
+        let mut strain = 0.0;
+        let mut gravity = 0.0;
+        let mut r = vec![Vector3::zeros(); layout.basis()];
+        for i in 0..CHAINS {
+            let o = mech.modal_offset(i);
+            let qf = DVector::from_column_slice(&q[o..o + nf]);
+            strain += 0.5 * qf.dot(&(&self.link_stiffness * &qf));
+            mech.chain(q, i, dep.phi[i]).position_basis(&mut r);
+            gravity += self
+                .weight
+                .iter()
+                .zip(&r)
+                .map(|(w, v)| w * v.z)
+                .sum::<f64>();
+            gravity += self.params.masses.slider * self.params.gravity * q[d_index(i)];
+        }
+        gravity += self.params.masses.platform * self.params.gravity * dep.position.z;
+        let mut servo = 0.0;
+        if self.params.servo.enabled {
+            for (k, (qk, q0k)) in q.iter().zip(&self.params.q0).enumerate() {
+                let dq = qk - q0k;
+                servo += 0.5 * self.params.servo.kp(k) * dq * dq - self.tau_g[k] * dq;
+            }
+        }
+        strain + gravity + servo
+    }
+
+    /// The tooltip Jacobian J_tool = G_P − [R t]× G_ω (3 × n_u) at the current state.
+    pub fn tool_jacobian(
+        &self,
+        q: &[f64],
+        dep: &DependentState,
+    ) -> Result<nalgebra::Matrix3xX<f64>> {
+        let mut g = Mat9xN::zeros(self.dofs());
+        self.mechanism.velocity_map(q, dep, &mut g)?;
+        let rt = dep.orientation * self.params.geometry.tool_in_platform();
+        Ok(g.fixed_rows::<3>(3) - skew(&rt) * g.fixed_rows::<3>(6))
+    }
+}
+
+/// C = 2ζ M (M⁻¹K)^{1/2} = 2ζ M V Ω Vᵀ M with M-orthonormal V (MODEL.md Sec. 5).
+fn modal_damping(s: &SingleLinkMatrices, zeta: f64) -> Result<DMatrix<f64>> {
+    let e = generalized_symmetric(&s.stiffness, &s.mass)?;
+    let omega = DMatrix::from_diagonal(&e.values.map(|v| v.max(0.0).sqrt()));
+    let mv = &s.mass * &e.vectors;
+    Ok((&mv * omega * mv.transpose()) * (2.0 * zeta))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    pub(crate) fn sample_state(model: &MachineModel) -> (Vec<f64>, Vec<f64>) {
+        let n = model.dofs();
+        let mut q = model.params.q0.to_vec();
+        q[0] += 0.01;
+        q[4] -= 0.002;
+        for k in ACTUATED..n {
+            q.push(2e-4 * ((k as f64) * 1.3).sin());
+        }
+        let u: Vec<f64> = (0..n)
+            .map(|k| {
+                if k < ACTUATED {
+                    0.2 * ((k as f64) * 0.9).cos()
+                } else {
+                    0.05 * ((k as f64) * 0.4).sin()
+                }
+            })
+            .collect();
+        (q, u)
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite() {
+        for modes in [1, 2, 4] {
+            let p = MachineParameters {
+                modes,
+                ..Default::default()
+            };
+            let model = MachineModel::new(p).unwrap();
+            let (q, _) = sample_state(&model);
+            let mut dep = model.mechanism.initial_guess(&q);
+            let m = model.mass_matrix(&q, &mut dep).unwrap();
+            assert!((&m - m.transpose()).amax() < 1e-14 * m.amax());
+            let e = m.clone().symmetric_eigen();
+            assert!(
+                e.eigenvalues.min() > 0.0,
+                "modes={modes}: {}",
+                e.eigenvalues.min()
+            );
+        }
+    }
+
+    #[test]
+    fn kinetic_energy_equals_the_sum_over_bodies() {
+        // ½ uᵀ M_s u against a direct sum: links by quadrature of ½ρA|ṙ(x)|², platform,
+        // carriages, columns and sliders, with velocities from finite differences of FK.
+        let model = MachineModel::new(MachineParameters::default()).unwrap();
+        let (q, u) = sample_state(&model);
+        let mut dep = model.mechanism.initial_guess(&q);
+        model.mechanism.forward(&q, &mut dep).unwrap();
+        let ke = model.kinetic_energy(&q, &u, &mut dep.clone()).unwrap();
+        let h = 1e-6;
+        let at = |t: f64| -> (Vec<f64>, DependentState) {
+            let qt: Vec<f64> = q.iter().zip(&u).map(|(a, b)| a + t * b).collect();
+            let mut d = dep;
+            model.mechanism.forward(&qt, &mut d).unwrap();
+            (qt, d)
+        };
+        let (qp, dp) = at(h);
+        let (qm, dm) = at(-h);
+        let gl = crate::numerics::quadrature::GaussLegendre::new(40);
+        let link = model.params.link;
+        let mut direct = 0.0;
+        for i in 0..3 {
+            let point = |qq: &[f64], dd: &DependentState, x: f64| {
+                let mut r = vec![Vector3::zeros(); model.layout().basis()];
+                model
+                    .mechanism
+                    .chain(qq, i, dd.phi[i])
+                    .position_basis(&mut r);
+                let mut f = vec![1.0, x];
+                f.extend(model.shapes.in_plane.iter().map(|s| s.value(x)));
+                f.extend(model.shapes.out_of_plane.iter().map(|s| s.value(x)));
+                crate::mechanism::chain::combine(&f, &r)
+            };
+            direct += gl.integrate(0.0, link.length, |x| {
+                let v = (point(&qp, &dp, x) - point(&qm, &dm, x)) / (2.0 * h);
+                0.5 * link.mass_per_length() * v.norm_squared()
+            });
+            let rb = model.params.geometry.base_radius;
+            let ms = model.params.masses;
+            direct += 0.5 * (ms.carriage + ms.column + ms.slider) * (rb * u[i]).powi(2);
+            direct += 0.5 * ms.slider * u[3 + i].powi(2);
+        }
+        let vp = (dp.position - dm.position) / (2.0 * h);
+        let w = (dp.orientation * dm.orientation.inverse()).scaled_axis() / (2.0 * h);
+        let rot = dep.orientation.to_rotation_matrix();
+        let iw = rot.matrix() * model.platform_inertia * rot.matrix().transpose();
+        direct += 0.5 * model.params.masses.platform * vp.norm_squared() + 0.5 * w.dot(&(iw * w));
+        assert!((ke - direct).abs() < 1e-7 * ke, "{ke} vs {direct}");
+    }
+
+    #[test]
+    fn generalized_gravity_is_minus_the_gradient_of_the_potential() {
+        let mut p = MachineParameters::default();
+        p.servo.enabled = false;
+        let model = MachineModel::new(p).unwrap();
+        let (q, _) = sample_state(&model);
+        let zero = vec![0.0; model.dofs()];
+        let mut dep = model.mechanism.initial_guess(&q);
+        let f = model
+            .generalized_force(&q, &zero, &Loads::default(), &mut dep)
+            .unwrap();
+        let pot = |qq: &[f64]| {
+            let mut d = dep;
+            model.mechanism.forward(qq, &mut d).unwrap();
+            model.potential_energy(qq, &d)
+        };
+        for k in 0..model.dofs() {
+            let h = if k < ACTUATED { 1e-6 } else { 1e-8 };
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[k] += h;
+            qm[k] -= h;
+            let fd = -(pot(&qp) - pot(&qm)) / (2.0 * h);
+            let scale = f.amax().max(1.0);
+            assert!((fd - f[k]).abs() < 1e-6 * scale, "q[{k}]: {fd} vs {}", f[k]);
+        }
+    }
+
+    #[test]
+    fn velocity_terms_match_lagranges_equations() {
+        // With zero stiffness/gravity effects removed, h(q, u) = d/dt(M u) − ∂T/∂q
+        // along the motion: check Q − h against (M(q+δ) − M(q−δ))/2δ·u − ∇_q T by FD.
+        let mut p = MachineParameters::default();
+        p.servo.enabled = false;
+        p.gravity = 0.0;
+        let model = MachineModel::new(p).unwrap();
+        let (q, u) = sample_state(&model);
+        let n = model.dofs();
+        let mut dep = model.mechanism.initial_guess(&q);
+        model.mechanism.forward(&q, &mut dep).unwrap();
+        let mass_at = |qq: &[f64]| {
+            let mut d = dep;
+            model.mass_matrix(qq, &mut d).unwrap()
+        };
+        let uv = DVector::from_column_slice(&u);
+        let h = 1e-6;
+        // Ṁ u = Σ_k ∂M/∂q_k u_k u.
+        let mut mdot_u = DVector::zeros(n);
+        let mut grad_t = DVector::zeros(n);
+        for k in 0..n {
+            let (mut qp, mut qm) = (q.clone(), q.clone());
+            qp[k] += h;
+            qm[k] -= h;
+            let dm = (mass_at(&qp) - mass_at(&qm)) / (2.0 * h);
+            mdot_u += &dm * &uv * u[k];
+            grad_t[k] = 0.5 * uv.dot(&(&dm * &uv));
+        }
+        let h_lagrange = mdot_u - grad_t;
+        // Our force without elastic terms: f = −h − K q_f (gravity 0, no servo, no load).
+        let f = model
+            .generalized_force(&q, &u, &Loads::default(), &mut dep)
+            .unwrap();
+        let mut elastic = DVector::zeros(n);
+        let nf = model.layout().modal();
+        for i in 0..3 {
+            let o = model.mechanism.modal_offset(i);
+            let qf = DVector::from_column_slice(&q[o..o + nf]);
+            elastic
+                .rows_mut(o, nf)
+                .copy_from(&(model.link_stiffness() * qf));
+        }
+        let ours = -(f + elastic);
+        let scale = h_lagrange.amax();
+        assert!(
+            (&ours - &h_lagrange).amax() < 1e-6 * scale,
+            "{ours} vs {h_lagrange}"
+        );
+    }
+}

@@ -1,0 +1,367 @@
+//! Parameters of the whole machine (MODEL.md Secs. 1, 5; FMU.md parameter table), with
+//! defaults from Table 1 and Sec. 4.3 and validation whose messages name the FMU
+//! variable and its value.
+
+use crate::error::{Error, Result, require_finite, require_non_negative, require_positive};
+use crate::link::LinkProperties;
+use crate::link::shape::{Direction, Family};
+use crate::link::shape_set::{ShapeSet, validate_modes};
+use crate::mechanism::{ACTUATED, Geometry};
+
+/// Masses of the bodies (kg), Table 1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Masses {
+    /// Circular actuator (carriage), each: `mass.carriage`.
+    pub carriage: f64,
+    /// Vertical actuator joint/housing (slider), each: `mass.slider`.
+    pub slider: f64,
+    /// Column, each: `mass.column`.
+    pub column: f64,
+    /// Platform + spindle: `mass.platform`.
+    pub platform: f64,
+}
+
+impl Masses {
+    /// Table 1.
+    pub const TABLE1: Masses = Masses {
+        carriage: 0.328,
+        slider: 0.545,
+        column: 0.976,
+        platform: 0.158,
+    };
+}
+
+/// Which admissible functions a direction uses (`shape.in_plane`, `shape.out_of_plane`,
+/// `shape.*_set`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum ShapeChoice {
+    /// Table 2's recommended set for the machine's mass ratio.
+    Recommended,
+    /// The first p modes of one family.
+    Family(Family),
+    /// An explicit set (continued to p shapes with its last family, if shorter).
+    Set(ShapeSet),
+}
+
+impl ShapeChoice {
+    /// The set of `p` shapes for a direction at mass ratio r.
+    pub fn resolve(
+        &self,
+        direction: Direction,
+        mass_ratio: f64,
+        p: usize,
+        name: &str,
+    ) -> Result<ShapeSet> {
+        let set = match self {
+            ShapeChoice::Recommended => ShapeSet::recommended(direction, mass_ratio, p)?,
+            ShapeChoice::Family(f) => {
+                if f.direction() != direction {
+                    return Err(Error::parameter(
+                        name,
+                        f.name(),
+                        format!("is not a {} family", direction.name()),
+                    ));
+                }
+                ShapeSet::of_family(*f, p)?
+            }
+            ShapeChoice::Set(s) => {
+                if s.direction() != direction {
+                    return Err(Error::parameter(
+                        format!("{name}_set"),
+                        format!("'{s}'"),
+                        format!("is not a {} set", direction.name()),
+                    ));
+                }
+                if s.len() > p {
+                    return Err(Error::parameter(
+                        format!("{name}_set"),
+                        format!("'{s}'"),
+                        format!("has {} shapes but modes = {p}", s.len()),
+                    ));
+                }
+                s.with_modes(p)?
+            }
+        };
+        Ok(set)
+    }
+}
+
+/// How the tip rotary inertia J of the shape functions is chosen (MODEL.md Sec. 3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TipInertia {
+    /// J = 0: a spherical joint transmits no moment (the default).
+    Zero,
+    /// J = I_xx/3 of the platform + spindle cylinder, both directions.
+    Platform,
+    /// Explicit values (kg·m²).
+    Explicit {
+        /// In-plane J.
+        in_plane: f64,
+        /// Out-of-plane J.
+        out_of_plane: f64,
+    },
+}
+
+/// The built-in joint servo holding q0 (FMU.md): τ = Kp (q0 − q_a) − Kd q̇_a + τ_g.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Servo {
+    /// `servo.enabled`.
+    pub enabled: bool,
+    /// `servo.Kp_theta` (N·m/rad).
+    pub kp_theta: f64,
+    /// `servo.Kd_theta` (N·m·s/rad).
+    pub kd_theta: f64,
+    /// `servo.Kp_d` (N/m).
+    pub kp_d: f64,
+    /// `servo.Kd_d` (N·s/m).
+    pub kd_d: f64,
+}
+
+impl Servo {
+    /// FMU.md defaults (rigid-body modes near 34–37 Hz, damping ratio ≈ 0.7).
+    pub const DEFAULT: Servo = Servo {
+        enabled: true,
+        kp_theta: 2000.0,
+        kd_theta: 13.0,
+        kp_d: 4.0e4,
+        kd_d: 240.0,
+    };
+
+    /// Stiffness of actuated coordinate k (θ for k < 3, d otherwise).
+    pub fn kp(&self, k: usize) -> f64 {
+        if !self.enabled {
+            0.0
+        } else if k < 3 {
+            self.kp_theta
+        } else {
+            self.kp_d
+        }
+    }
+
+    /// Damping of actuated coordinate k.
+    pub fn kd(&self, k: usize) -> f64 {
+        if !self.enabled {
+            0.0
+        } else if k < 3 {
+            self.kd_theta
+        } else {
+            self.kd_d
+        }
+    }
+}
+
+/// Everything that defines a machine instance.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MachineParameters {
+    /// Link tube and material (`link.*`).
+    pub link: LinkProperties,
+    /// Geometry (`base.R`, `platform.R`, `platform.thickness`, `tool.L`,
+    /// `platform.joint_angle[1..3]`); its link length mirrors `link.L`.
+    pub geometry: Geometry,
+    /// Body masses (`mass.*`).
+    pub masses: Masses,
+    /// Initial and servo reference configuration q0 = (θ_1..3, d_1..3) (`q0.theta`, `q0.d`).
+    pub q0: [f64; ACTUATED],
+    /// Shapes per direction per link, 1..=6 (`modes`).
+    pub modes: usize,
+    /// Out-of-plane shapes.
+    pub out_of_plane: ShapeChoice,
+    /// In-plane shapes.
+    pub in_plane: ShapeChoice,
+    /// Tip inertia of the shape functions.
+    pub tip_inertia: TipInertia,
+    /// Modal damping ratio of the link modes (`damping.zeta`).
+    pub damping_zeta: f64,
+    /// Gravity (m/s²) (`gravity`).
+    pub gravity: f64,
+    /// Built-in servo.
+    pub servo: Servo,
+    /// Start the links at their static deflection (`init.static_equilibrium`).
+    pub static_equilibrium: bool,
+}
+
+impl Default for MachineParameters {
+    /// Table 1, q_a0 of Sec. 4.3, p = 2, recommended shapes, no damping, servo on.
+    fn default() -> Self {
+        MachineParameters {
+            link: LinkProperties::TABLE1,
+            geometry: Geometry::TABLE1,
+            masses: Masses::TABLE1,
+            q0: [
+                30f64.to_radians(),
+                140f64.to_radians(),
+                280f64.to_radians(),
+                0.164,
+                0.163,
+                0.163,
+            ],
+            modes: 2,
+            out_of_plane: ShapeChoice::Recommended,
+            in_plane: ShapeChoice::Recommended,
+            tip_inertia: TipInertia::Zero,
+            damping_zeta: 0.0,
+            gravity: 9.81,
+            servo: Servo::DEFAULT,
+            static_equilibrium: true,
+        }
+    }
+}
+
+impl MachineParameters {
+    /// Number of links sharing the platform mass.
+    pub const LINKS: f64 = 3.0;
+
+    /// Mass ratio r = (M_pf + M_sp)/(n m) (MODEL.md Sec. 3).
+    pub fn mass_ratio(&self) -> f64 {
+        self.masses.platform / (Self::LINKS * self.link.mass())
+    }
+
+    /// Sets the platform mass that gives mass ratio r.
+    pub fn set_mass_ratio(&mut self, r: f64) {
+        self.masses.platform = r * Self::LINKS * self.link.mass();
+    }
+
+    /// Principal inertias of the platform + spindle (solid cylinder) about its centre:
+    /// (I_xx, I_yy, I_zz) = m ((3R² + t²)/12, (3R² + t²)/12, R²/2).
+    pub fn platform_inertia(&self) -> [f64; 3] {
+        let m = self.masses.platform;
+        let r = self.geometry.platform_radius;
+        let t = self.geometry.platform_thickness;
+        let ixx = m * (3.0 * r * r + t * t) / 12.0;
+        [ixx, ixx, m * r * r / 2.0]
+    }
+
+    /// Tip inertias (J_in, J_out) of the shape functions (kg·m²).
+    pub fn tip_inertias(&self) -> (f64, f64) {
+        match self.tip_inertia {
+            TipInertia::Zero => (0.0, 0.0),
+            TipInertia::Platform => {
+                let j = self.platform_inertia()[0] / Self::LINKS;
+                (j, j)
+            }
+            TipInertia::Explicit {
+                in_plane,
+                out_of_plane,
+            } => (in_plane, out_of_plane),
+        }
+    }
+
+    /// Checks every parameter; the message names the FMU variable and its value.
+    pub fn validate(&self) -> Result<()> {
+        self.link.validate()?;
+        let mut g = self.geometry;
+        g.link_length = self.link.length;
+        g.validate()?;
+        require_positive("mass.carriage", self.masses.carriage)?;
+        require_positive("mass.slider", self.masses.slider)?;
+        require_positive("mass.column", self.masses.column)?;
+        require_positive("mass.platform", self.masses.platform)?;
+        for i in 0..3 {
+            require_finite(&format!("q0.theta[{}]", i + 1), self.q0[i])?;
+            require_finite(&format!("q0.d[{}]", i + 1), self.q0[3 + i])?;
+        }
+        validate_modes(self.modes)?;
+        require_non_negative("damping.zeta", self.damping_zeta)?;
+        if self.damping_zeta >= 1.0 {
+            return Err(Error::parameter(
+                "damping.zeta",
+                self.damping_zeta,
+                "must be < 1",
+            ));
+        }
+        require_non_negative("gravity", self.gravity)?;
+        require_non_negative("servo.Kp_theta", self.servo.kp_theta)?;
+        require_non_negative("servo.Kd_theta", self.servo.kd_theta)?;
+        require_non_negative("servo.Kp_d", self.servo.kp_d)?;
+        require_non_negative("servo.Kd_d", self.servo.kd_d)?;
+        if let TipInertia::Explicit {
+            in_plane,
+            out_of_plane,
+        } = self.tip_inertia
+        {
+            require_non_negative("shape.J_in", in_plane)?;
+            require_non_negative("shape.J_out", out_of_plane)?;
+        }
+        Ok(())
+    }
+
+    /// The geometry with the link length of `link.L`.
+    pub fn effective_geometry(&self) -> Geometry {
+        Geometry {
+            link_length: self.link.length,
+            ..self.geometry
+        }
+    }
+
+    /// The resolved (in-plane, out-of-plane) shape sets.
+    pub fn shape_sets(&self) -> Result<(ShapeSet, ShapeSet)> {
+        let r = self.mass_ratio();
+        Ok((
+            self.in_plane
+                .resolve(Direction::InPlane, r, self.modes, "shape.in_plane")?,
+            self.out_of_plane.resolve(
+                Direction::OutOfPlane,
+                r,
+                self.modes,
+                "shape.out_of_plane",
+            )?,
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_table_1() {
+        let p = MachineParameters::default();
+        p.validate().unwrap();
+        assert!((p.mass_ratio() - 0.3316121508).abs() < 1e-9);
+        let (ip, op) = p.shape_sets().unwrap();
+        assert_eq!(ip.to_string(), "pinned-pinned:1,pinned-pinned:2");
+        assert_eq!(op.to_string(), "fixed-mass:1,fixed-mass:2");
+        let mut q = p.clone();
+        q.set_mass_ratio(50.0);
+        assert!((q.mass_ratio() - 50.0).abs() < 1e-12);
+        assert_eq!(
+            q.shape_sets().unwrap().1.to_string(),
+            "fixed-mass:1,fixed-pinned:1"
+        );
+    }
+
+    #[test]
+    fn invalid_parameters_name_the_variable() {
+        let mut p = MachineParameters::default();
+        p.masses.platform = -1.0;
+        assert!(
+            p.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("mass.platform")
+        );
+        let mut p = MachineParameters::default();
+        p.modes = 7;
+        assert!(p.validate().unwrap_err().to_string().contains("modes"));
+        let mut p = MachineParameters::default();
+        p.q0[4] = f64::NAN;
+        assert!(p.validate().unwrap_err().to_string().contains("q0.d[2]"));
+        let mut p = MachineParameters::default();
+        p.in_plane = ShapeChoice::Family(Family::FixedMass);
+        assert!(
+            p.shape_sets()
+                .unwrap_err()
+                .to_string()
+                .contains("shape.in_plane")
+        );
+        let mut p = MachineParameters::default();
+        p.out_of_plane =
+            ShapeChoice::Set(ShapeSet::parse("fixed-mass:1,fixed-pinned:1,fixed-fixed:1").unwrap());
+        assert!(
+            p.shape_sets()
+                .unwrap_err()
+                .to_string()
+                .contains("shape.out_of_plane_set")
+        );
+    }
+}
