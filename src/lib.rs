@@ -18,6 +18,7 @@ pub mod link;
 pub mod mechanism;
 pub mod numerics;
 pub mod plot;
+pub mod simulation;
 pub mod study;
 
 pub use error::{Error, Result};

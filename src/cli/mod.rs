@@ -2,6 +2,7 @@
 
 pub mod args;
 mod link;
+mod machine;
 
 use crate::error::{Error, Result};
 use args::Args;
@@ -25,8 +26,28 @@ commands:
   recommend [--mass-ratio R | --platform-mass KG] [--E PA] [--tip-inertia KGM2] [--json]
       the recommended shapes of Table 2 for r, with the paper's error figures and our
       single-link numbers.
+  machine-modes [machine options] [--json]
+      linearised natural frequencies (Hz) of the whole machine at q0 (static
+      equilibrium), actuators locked and with the servo, with each mode's kind.
+  simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
+           [--compare-out-of-plane S] [--compare-in-plane S]
+           [--rtol X] [--atol X] [--max-step S] [--stop S] [--step S] [--pulse-width S]
+           --out DIR
+      the paper's experiment: impulse (1, 1, 10) N at the tooltip at t = 0.01 s
+      (rectangular, 0.1 ms), outputs every 1e-5 s to 0.05 s: DIR/case1.csv
+      (and case2.csv with --compare-* or --case) and DIR/tooltip.png.
+      --case runs a set of Table 3 (1a r=1/300, 1b r=2/3, 1c r=50) or Table 4
+      (2a, 2b, 2c) against its reference.
   help
       this text.
+
+machine options:
+  --mass-ratio R | --platform-mass KG   (default: Table 1, 0.158 kg, r = 0.3316)
+  --modes P (1..6, default 2)   --E PA   --zeta Z (modal damping, default 0)
+  --out-of-plane S, --in-plane S: recommended (default), a family (fixed-mass) or a
+      set (fixed-mass:1,fixed-pinned:1)
+  --tip-inertia zero|platform   --pose θ1,θ2,θ3,d1,d2,d3 (deg, m; default q_a0)
+  --no-servo   --undeformed-start (q_f0 = 0 instead of the static deflection)
 ";
 
 /// Runs `pkm` with the arguments after the program name; returns the text to print.
@@ -35,11 +56,14 @@ pub fn run(argv: &[String]) -> Result<String> {
         return Ok(USAGE.to_string());
     };
     let flags = ["--json"];
+    let machine_flags = ["--json", "--no-servo", "--undeformed-start"];
     match cmd.as_str() {
         "help" | "--help" | "-h" => Ok(USAGE.to_string()),
         "link-modes" => link::link_modes_cmd(Args::parse(rest, &flags)?),
         "sweep" => link::sweep_cmd(Args::parse(rest, &flags)?),
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
+        "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
+        "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         other => Err(Error::parameter(
             "command",
             format!("'{other}'"),

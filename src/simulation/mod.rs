@@ -1,0 +1,11 @@
+//! Time simulation of the machine: the stepping instance behind `pkm simulate` and the
+//! FMU, its outputs, and the paper's tooltip impulse experiment.
+
+pub mod cases;
+pub mod experiment;
+pub mod outputs;
+pub mod report;
+pub mod simulator;
+
+pub use outputs::Outputs;
+pub use simulator::{InputSignal, MachineState, Simulator, Snapshot, SolverOptions};

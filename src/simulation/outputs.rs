@@ -1,0 +1,98 @@
+//! The outputs of FMU.md computed from the state (MODEL.md Secs. 1, 5).
+
+use crate::dynamics::model::{MachineModel, MotionSnapshot};
+use crate::error::Result;
+use crate::mechanism::kinematics::Mat9xN;
+use crate::mechanism::rotation::cardan_angles;
+use crate::mechanism::{ACTUATED, CHAINS, DependentState};
+use nalgebra::{DVector, Vector3};
+use serde::Serialize;
+
+/// Every output variable of the FMU, SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Outputs {
+    /// `tool.r`: tooltip position in {O} (m).
+    pub tool_r: [f64; 3],
+    /// `tool.dr`: elastic part, tool.r minus the rigid-link tooltip at the same q_a (m).
+    pub tool_dr: [f64; 3],
+    /// `tool.v` (m/s).
+    pub tool_v: [f64; 3],
+    /// `tool.a` (m/s²).
+    pub tool_a: [f64; 3],
+    /// `theta` (rad).
+    pub theta: [f64; 3],
+    /// `d` (m).
+    pub d: [f64; 3],
+    /// `theta_dot` (rad/s).
+    pub theta_dot: [f64; 3],
+    /// `d_dot` (m/s).
+    pub d_dot: [f64; 3],
+    /// `phi` (rad).
+    pub phi: [f64; 3],
+    /// `platform.r` (m).
+    pub platform_r: [f64; 3],
+    /// `platform.angles` (rad), R = R_z(γ) R_y(β) R_x(α).
+    pub platform_angles: [f64; 3],
+    /// `energy.kinetic` (J).
+    pub energy_kinetic: f64,
+    /// `energy.potential` (J).
+    pub energy_potential: f64,
+    /// `energy.total` (J).
+    pub energy_total: f64,
+}
+
+fn arr(v: Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl Outputs {
+    /// Outputs at (q, u) with the solved dependent state of the flexible and the rigid
+    /// mechanism and the dependent rates/accelerations of the last evaluation.
+    pub fn compute(
+        model: &MachineModel,
+        q: &[f64],
+        u: &[f64],
+        dep: &DependentState,
+        rigid: &DependentState,
+        motion: &MotionSnapshot,
+    ) -> Result<Outputs> {
+        let mech = &model.mechanism;
+        let tool = mech.tooltip(dep);
+        let tool_rigid = model.rigid.tooltip(rigid);
+        let rt = dep.orientation * model.params.geometry.tool_in_platform();
+        let v = &motion.v_dep;
+        let a = &motion.a_dep;
+        let omega = Vector3::new(v[6], v[7], v[8]);
+        let v_tool = Vector3::new(v[3], v[4], v[5]) + omega.cross(&rt);
+        let a_tool = Vector3::new(a[3], a[4], a[5])
+            + Vector3::new(a[6], a[7], a[8]).cross(&rt)
+            + omega.cross(&omega.cross(&rt));
+        let mut g = Mat9xN::zeros(model.dofs());
+        mech.velocity_map(q, dep, &mut g)?;
+        let ke = {
+            let mut d = *dep;
+            let m = model.mass_matrix(q, &mut d)?;
+            let uv = DVector::from_column_slice(u);
+            0.5 * uv.dot(&(&m * &uv))
+        };
+        let pe = model.potential_energy(q, dep);
+        let mut o = Outputs {
+            tool_r: arr(tool),
+            tool_dr: arr(tool - tool_rigid),
+            tool_v: arr(v_tool),
+            tool_a: arr(a_tool),
+            phi: dep.phi,
+            platform_r: arr(dep.position),
+            platform_angles: cardan_angles(&dep.orientation),
+            energy_kinetic: ke,
+            energy_potential: pe,
+            energy_total: ke + pe,
+            ..Outputs::default()
+        };
+        o.theta.copy_from_slice(&q[..CHAINS]);
+        o.d.copy_from_slice(&q[CHAINS..ACTUATED]);
+        o.theta_dot.copy_from_slice(&u[..CHAINS]);
+        o.d_dot.copy_from_slice(&u[CHAINS..ACTUATED]);
+        Ok(o)
+    }
+}

@@ -1,0 +1,411 @@
+//! A machine instance that advances in time between communication points: the state
+//! (q, u), the forward-kinematics warm starts, the inputs (with first-order input
+//! derivatives inside a step) and the stiff integrator. `pkm simulate` and the FMU
+//! both drive this, so they compute the same thing.
+//!
+//! Integration variables: y = (q_a − q0, q_f, u_a, u_f). Integrating the deviation of
+//! the actuated coordinates from q0 makes the relative tolerance act on the motion,
+//! not on the 0.16 m slider heights.
+
+use super::outputs::Outputs;
+use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
+use crate::dynamics::statics::static_deflection;
+use crate::error::{Error, Result};
+use crate::integrator::{AbsTol, OdeSystem, Radau5, RadauMemory, RadauOptions, StepStats};
+use crate::mechanism::{ACTUATED, DependentState};
+use serde::{Deserialize, Serialize};
+
+/// Relative tolerance of the check of `currentCommunicationPoint` against the time.
+pub const TIME_TOLERANCE: f64 = 1e-9;
+
+/// Options of the internal integrator (FMU.md `solver.*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    /// Relative tolerance (`solver.rtol`).
+    pub rtol: f64,
+    /// Absolute tolerance on every integration variable, m, rad, m/s, rad/s
+    /// (`solver.atol`).
+    pub atol: f64,
+    /// Largest internal step (s) (`solver.max_step`).
+    pub max_step: f64,
+}
+
+impl Default for SolverOptions {
+    fn default() -> Self {
+        SolverOptions {
+            rtol: 1e-6,
+            atol: 1e-10,
+            max_step: 1e-3,
+        }
+    }
+}
+
+impl SolverOptions {
+    fn radau(&self) -> RadauOptions {
+        RadauOptions {
+            rtol: self.rtol,
+            atol: AbsTol::Scalar(self.atol),
+            max_step: self.max_step,
+            ..RadauOptions::default()
+        }
+    }
+}
+
+/// Inputs over one communication step: value at the step start and first derivative.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct InputSignal {
+    /// Values at the communication point.
+    pub value: Loads,
+    /// d/dt of the values (FMI `fmi2SetRealInputDerivatives`, order 1).
+    pub derivative: Loads,
+    /// Time the values refer to.
+    pub t_ref: f64,
+}
+
+impl InputSignal {
+    /// The loads at time t: value + derivative · (t − t_ref).
+    pub fn at(&self, t: f64) -> Loads {
+        let dt = t - self.t_ref;
+        let lin = |v: [f64; 3], d: [f64; 3]| [v[0] + d[0] * dt, v[1] + d[1] * dt, v[2] + d[2] * dt];
+        Loads {
+            f_theta: lin(self.value.f_theta, self.derivative.f_theta),
+            f_d: lin(self.value.f_d, self.derivative.f_d),
+            f_tool: lin(self.value.f_tool, self.derivative.f_tool),
+        }
+    }
+}
+
+/// Everything that evolves: time, integration variables, warm starts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MachineState {
+    /// Time (s).
+    pub t: f64,
+    /// y = (q_a − q0, q_f, u_a, u_f).
+    pub y: Vec<f64>,
+    /// Forward-kinematics warm start of the flexible mechanism: φ, P, quaternion (w,x,y,z).
+    pub dep: [f64; 10],
+    /// Warm start of the rigid mechanism (for `tool.dr`).
+    pub rigid_dep: [f64; 10],
+}
+
+fn pack(d: &DependentState) -> [f64; 10] {
+    let q = d.orientation.quaternion();
+    [
+        d.phi[0],
+        d.phi[1],
+        d.phi[2],
+        d.position.x,
+        d.position.y,
+        d.position.z,
+        q.w,
+        q.i,
+        q.j,
+        q.k,
+    ]
+}
+
+fn unpack(a: &[f64; 10]) -> DependentState {
+    DependentState {
+        phi: [a[0], a[1], a[2]],
+        position: nalgebra::Vector3::new(a[3], a[4], a[5]),
+        orientation: nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            a[6], a[7], a[8], a[9],
+        )),
+    }
+}
+
+/// The ODE y' = f(t, y) of the machine for the integrator.
+struct MachineOde<'a> {
+    model: &'a MachineModel,
+    ws: &'a mut Workspace,
+    dep: &'a mut DependentState,
+    inputs: &'a InputSignal,
+    q: Vec<f64>,
+    u_dot: Vec<f64>,
+}
+
+impl MachineOde<'_> {
+    fn split(&mut self, y: &[f64]) {
+        let n = self.model.dofs();
+        self.q.copy_from_slice(&y[..n]);
+        for (k, q0) in self.model.params.q0.iter().enumerate() {
+            self.q[k] += q0;
+        }
+    }
+}
+
+impl OdeSystem for MachineOde<'_> {
+    fn dim(&self) -> usize {
+        2 * self.model.dofs()
+    }
+
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), String> {
+        let n = self.model.dofs();
+        self.split(y);
+        let loads = self.inputs.at(t);
+        let (q, u) = (&self.q, &y[n..]);
+        self.model
+            .accelerations(q, u, &loads, self.dep, self.ws, &mut self.u_dot)
+            .map_err(|e| e.to_string())?;
+        dy[..n].copy_from_slice(u);
+        dy[n..].copy_from_slice(&self.u_dot);
+        Ok(())
+    }
+}
+
+/// A simulator snapshot (FMU state): the machine state, inputs and integrator memory.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// Evolving state.
+    pub state: MachineState,
+    /// Input values at the last communication point.
+    pub inputs: [f64; 9],
+    /// Integrator memory.
+    pub integrator: RadauMemory,
+}
+
+/// A machine that steps in time.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    model: MachineModel,
+    ws: Workspace,
+    integrator: Radau5,
+    state: MachineState,
+    inputs: InputSignal,
+    options: SolverOptions,
+}
+
+impl Simulator {
+    /// A simulator at t = `t0`, at q0 with the links undeformed or at their static
+    /// deflection (`params.static_equilibrium`), at rest.
+    pub fn new(model: MachineModel, options: SolverOptions, t0: f64) -> Result<Self> {
+        let n = model.dofs();
+        let qf = if model.params.static_equilibrium {
+            static_deflection(&model)?
+        } else {
+            vec![0.0; n - ACTUATED]
+        };
+        let q = model.configuration(&qf);
+        let mut dep = model.mechanism.initial_guess(&q);
+        model.mechanism.forward(&q, &mut dep)?;
+        let rigid_dep = model.rigid.forward_from_guess(&q[..ACTUATED])?;
+        let mut y = vec![0.0; 2 * n];
+        y[ACTUATED..n].copy_from_slice(&qf);
+        let integrator = Radau5::new(2 * n, options.radau())?;
+        Ok(Simulator {
+            ws: model.workspace(),
+            model,
+            integrator,
+            state: MachineState {
+                t: t0,
+                y,
+                dep: pack(&dep),
+                rigid_dep: pack(&rigid_dep),
+            },
+            inputs: InputSignal {
+                t_ref: t0,
+                ..InputSignal::default()
+            },
+            options,
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &MachineModel {
+        &self.model
+    }
+
+    /// Current time.
+    pub fn time(&self) -> f64 {
+        self.state.t
+    }
+
+    /// Solver options.
+    pub fn options(&self) -> SolverOptions {
+        self.options
+    }
+
+    /// Cumulative integrator statistics.
+    pub fn stats(&self) -> StepStats {
+        self.integrator.stats()
+    }
+
+    /// Sets the input values (at the current time); derivatives are reset to zero.
+    pub fn set_inputs(&mut self, loads: Loads) -> Result<()> {
+        loads.validate()?;
+        self.inputs = InputSignal {
+            value: loads,
+            derivative: Loads::default(),
+            t_ref: self.state.t,
+        };
+        Ok(())
+    }
+
+    /// Sets the first derivatives of the inputs for the next step.
+    pub fn set_input_derivatives(&mut self, derivative: Loads) -> Result<()> {
+        derivative.validate()?;
+        self.inputs.derivative = derivative;
+        self.inputs.t_ref = self.state.t;
+        Ok(())
+    }
+
+    /// Current input values.
+    pub fn inputs(&self) -> Loads {
+        self.inputs.value
+    }
+
+    /// Advances from the communication point `t_comm` (which must equal the current time
+    /// within [`TIME_TOLERANCE`]) to `t_comm + h`; time is taken from the caller, never
+    /// accumulated. On failure the state is unchanged.
+    pub fn step(&mut self, t_comm: f64, h: f64) -> Result<StepStats> {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::parameter(
+                "communicationStepSize",
+                h,
+                "must be finite and > 0",
+            ));
+        }
+        let tol = TIME_TOLERANCE * self.state.t.abs().max(1.0);
+        if !t_comm.is_finite() || (t_comm - self.state.t).abs() > tol {
+            return Err(Error::parameter(
+                "currentCommunicationPoint",
+                t_comm,
+                format!("differs from the instance time {}", self.state.t),
+            ));
+        }
+        self.state.t = t_comm;
+        self.inputs.t_ref = t_comm;
+        let before = (self.state.clone(), self.integrator.memory());
+        let t_end = t_comm + h;
+        let mut dep = unpack(&self.state.dep);
+        let n = self.model.dofs();
+        let mut ode = MachineOde {
+            model: &self.model,
+            ws: &mut self.ws,
+            dep: &mut dep,
+            inputs: &self.inputs,
+            q: vec![0.0; n],
+            u_dot: vec![0.0; n],
+        };
+        let mut t = self.state.t;
+        let result = self
+            .integrator
+            .integrate(&mut ode, &mut t, &mut self.state.y, t_end);
+        match result {
+            Ok(stats) => {
+                self.state.t = t_end;
+                self.state.dep = pack(&dep);
+                // Inputs keep their values; their derivatives applied to this step only.
+                self.inputs.value = self.inputs.at(t_end);
+                self.inputs.derivative = Loads::default();
+                self.inputs.t_ref = t_end;
+                Ok(stats)
+            }
+            Err(e) => {
+                self.state = before.0;
+                self.integrator.restore(&before.1)?;
+                Err(e)
+            }
+        }
+    }
+
+    /// Sets the independent coordinates q and speeds u (solving the kinematics and
+    /// forgetting the integrator history).
+    pub fn set_coordinates(&mut self, q: &[f64], u: &[f64]) -> Result<()> {
+        let n = self.model.dofs();
+        if q.len() != n || u.len() != n {
+            return Err(Error::parameter(
+                "coordinates",
+                format!("{} and {} values", q.len(), u.len()),
+                format!("need {n} each"),
+            ));
+        }
+        let mut dep = unpack(&self.state.dep);
+        self.model.mechanism.forward(q, &mut dep)?;
+        let mut rigid = unpack(&self.state.rigid_dep);
+        self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
+        for k in 0..n {
+            self.state.y[k] = q[k]
+                - if k < ACTUATED {
+                    self.model.params.q0[k]
+                } else {
+                    0.0
+                };
+            self.state.y[n + k] = u[k];
+        }
+        self.state.dep = pack(&dep);
+        self.state.rigid_dep = pack(&rigid);
+        self.integrator.reset();
+        Ok(())
+    }
+
+    /// Forgets the integrator's step-size history (after a discontinuity of the inputs).
+    pub fn reset_integrator(&mut self) {
+        self.integrator.reset();
+    }
+
+    /// Independent coordinates q and speeds u.
+    pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.model.dofs();
+        let mut q = self.state.y[..n].to_vec();
+        for (k, q0) in self.model.params.q0.iter().enumerate() {
+            q[k] += q0;
+        }
+        (q, self.state.y[n..].to_vec())
+    }
+
+    /// All outputs of FMU.md at the current time.
+    pub fn outputs(&mut self) -> Result<Outputs> {
+        let (q, u) = self.coordinates();
+        let n = self.model.dofs();
+        let mut dep = unpack(&self.state.dep);
+        let mut u_dot = vec![0.0; n];
+        let loads = self.inputs.at(self.state.t);
+        let motion: MotionSnapshot =
+            self.model
+                .accelerations(&q, &u, &loads, &mut dep, &mut self.ws, &mut u_dot)?;
+        let mut rigid = unpack(&self.state.rigid_dep);
+        self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
+        self.state.rigid_dep = pack(&rigid);
+        self.state.dep = pack(&dep);
+        Outputs::compute(&self.model, &q, &u, &dep, &rigid, &motion)
+    }
+
+    /// A snapshot of everything that influences the future.
+    pub fn snapshot(&self) -> Snapshot {
+        let v = &self.inputs.value;
+        let mut inputs = [0.0; 9];
+        inputs[..3].copy_from_slice(&v.f_theta);
+        inputs[3..6].copy_from_slice(&v.f_d);
+        inputs[6..].copy_from_slice(&v.f_tool);
+        Snapshot {
+            state: self.state.clone(),
+            inputs,
+            integrator: self.integrator.memory(),
+        }
+    }
+
+    /// Restores a snapshot of a simulator of the same model.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
+        if s.state.y.len() != self.state.y.len() {
+            return Err(Error::parameter(
+                "FMU state",
+                format!("{} integration variables", s.state.y.len()),
+                format!("does not match this instance ({})", self.state.y.len()),
+            ));
+        }
+        self.integrator.restore(&s.integrator)?;
+        self.state = s.state.clone();
+        let i = &s.inputs;
+        self.inputs = InputSignal {
+            value: Loads {
+                f_theta: [i[0], i[1], i[2]],
+                f_d: [i[3], i[4], i[5]],
+                f_tool: [i[6], i[7], i[8]],
+            },
+            derivative: Loads::default(),
+            t_ref: s.state.t,
+        };
+        Ok(())
+    }
+}
