@@ -11,6 +11,7 @@ fn tight() -> SolverOptions {
         rtol: 1e-10,
         atol: 1e-14,
         max_step: 1e-3,
+        ..SolverOptions::default()
     }
 }
 

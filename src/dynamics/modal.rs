@@ -311,10 +311,16 @@ mod tests {
         );
         let locked = lin.modes(&model, ActuatorCondition::Locked).unwrap();
         assert_eq!(locked.modes.len(), 12);
-        // The lowest locked modes are the first out-of-plane link modes, near the
-        // single-link fixed-mass frequency (176 Hz at r = 0.33, E = 205 GPa).
+        // The lowest locked modes are out-of-plane link modes, below the single-link
+        // fixed-mass frequency (176 Hz at r = 0.33, E = 205 GPa): in the machine the
+        // links also swing about their revolute joints, adding tip inertia.
         let f1 = locked.modes[0].frequency_hz;
-        assert!(f1 > 100.0 && f1 < 300.0, "{f1}");
+        assert!(f1 > 50.0 && f1 < 176.0, "{f1}");
+        assert!(
+            locked.modes[0].kind.contains("out-of-plane"),
+            "{}",
+            locked.table()
+        );
         let servo = lin.damped_modes(&model).unwrap();
         let rigid: Vec<&Mode> = servo
             .modes

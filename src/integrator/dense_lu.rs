@@ -70,11 +70,6 @@ impl<T: LuScalar> DenseLu<T> {
         }
     }
 
-    /// Dimension n.
-    pub fn dim(&self) -> usize {
-        self.n
-    }
-
     /// The matrix storage (column-major, n*n) to be filled before [`DenseLu::factor`];
     /// writing to it invalidates a previous factorization.
     pub fn matrix_mut(&mut self) -> &mut [T] {

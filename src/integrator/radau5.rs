@@ -1810,5 +1810,19 @@ mod tests {
             assert_eq!(allocations::count(), before, "allocations in {steps} steps");
             assert!(steps > 100);
         }
+        // The explicit cross-check integrator as well.
+        let mut sys = VanDerPol {
+            mu: 10.0,
+            analytic_jacobian: false,
+        };
+        let mut d = crate::integrator::Dop853::new(2, RadauOptions::default()).unwrap();
+        let (mut t, mut y) = (0.0, [2.0, 0.0]);
+        d.integrate(&mut sys, &mut t, &mut y, 0.01).unwrap();
+        let before = allocations::count();
+        for k in 2..=200 {
+            d.integrate(&mut sys, &mut t, &mut y, 0.01 * k as f64)
+                .unwrap();
+        }
+        assert_eq!(allocations::count(), before);
     }
 }

@@ -8,4 +8,4 @@ pub mod report;
 pub mod simulator;
 
 pub use outputs::Outputs;
-pub use simulator::{InputSignal, MachineState, Simulator, Snapshot, SolverOptions};
+pub use simulator::{InputSignal, MachineState, Simulator, Snapshot, SolverMethod, SolverOptions};

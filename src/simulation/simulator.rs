@@ -18,9 +18,21 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance of the check of `currentCommunicationPoint` against the time.
 pub const TIME_TOLERANCE: f64 = 1e-9;
 
+/// Integration method (`solver.method`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SolverMethod {
+    /// Radau IIA of order 5 with error control: general (the default).
+    #[default]
+    Radau,
+    /// The fast path for vibration about a slowly moving configuration (issue 6).
+    Linearized,
+}
+
 /// Options of the internal integrator (FMU.md `solver.*`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
+    /// Integration method (`solver.method`).
+    pub method: SolverMethod,
     /// Relative tolerance (`solver.rtol`).
     pub rtol: f64,
     /// Absolute tolerance on every integration variable, m, rad, m/s, rad/s
@@ -33,6 +45,7 @@ pub struct SolverOptions {
 impl Default for SolverOptions {
     fn default() -> Self {
         SolverOptions {
+            method: SolverMethod::Radau,
             rtol: 1e-6,
             atol: 1e-10,
             max_step: 1e-3,
@@ -179,6 +192,13 @@ impl Simulator {
     /// A simulator at t = `t0`, at q0 with the links undeformed or at their static
     /// deflection (`params.static_equilibrium`), at rest.
     pub fn new(model: MachineModel, options: SolverOptions, t0: f64) -> Result<Self> {
+        if options.method == SolverMethod::Linearized {
+            return Err(Error::parameter(
+                "solver.method",
+                "linearized",
+                "is not available yet; use radau",
+            ));
+        }
         let n = model.dofs();
         let qf = if model.params.static_equilibrium {
             static_deflection(&model)?
