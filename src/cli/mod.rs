@@ -1,6 +1,7 @@
 //! The `pkm` command-line tool: one function per command, returning the text to print.
 
 pub mod args;
+mod bench;
 mod link;
 mod machine;
 
@@ -38,6 +39,9 @@ commands:
       (and case2.csv with --compare-* or --case) and DIR/tooltip.png.
       --case runs a set of Table 3 (1a r=1/300, 1b r=2/3, 1c r=50) or Table 4
       (2a, 2b, 2c) against its reference.
+  bench [--max-modes P] [--quick]
+      cost of one right-hand side and one Jacobian for p = 1..P, and the throughput
+      of the paper's experiment (simulated seconds per wall-clock second).
   help
       this text.
 
@@ -64,6 +68,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
+        "bench" => bench::bench_cmd(Args::parse(rest, &["--quick"])?),
         other => Err(Error::parameter(
             "command",
             format!("'{other}'"),

@@ -14,8 +14,9 @@ use crate::link::integrals::{ShapeIntegrals, gram_with_rigid};
 use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
-use crate::mechanism::chain::{ChainLayout, S_PHI};
+use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_PHI};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
+use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
 use crate::mechanism::{ACTUATED, CHAINS, DependentState, Mechanism, d_index, theta_index};
 use crate::numerics::eigen::generalized_symmetric;
@@ -84,6 +85,8 @@ pub struct MachineModel {
     pub shapes: LinkShapes,
     /// Gram matrix ∫ f_a f_b dx of the basis {1, x, φ, ψ}, times ρA.
     gram: DMatrix<f64>,
+    /// Per local coordinate k, the basis indices a with E_ak ≠ 0 in general.
+    pattern: Vec<Vec<usize>>,
     /// ∫ f_a dx times ρA g.
     weight: DVector<f64>,
     /// Link stiffness K_l (modal × modal, block-diagonal in/out).
@@ -96,20 +99,40 @@ pub struct MachineModel {
     pub tau_g: [f64; ACTUATED],
 }
 
-/// Buffers of one evaluation (allocated once per model).
+/// Buffers of one evaluation (allocated once per model), and the results of the last
+/// evaluation that outputs reuse (M_s in `mass`, G in `g`).
 #[derive(Debug, Clone)]
 pub struct Workspace {
     g: Mat9xN,
     mass: DMatrix<f64>,
     force: DVector<f64>,
+    chol: DMatrix<f64>,
     e: Vec<Vector3<f64>>,
     w: Vec<Vector3<f64>>,
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
     ml: DMatrix<f64>,
     hl: DVector<f64>,
-    a: DMatrix<f64>,
+    x: Mat9xN,
+    z: Mat9xN,
+    wz: crate::mechanism::kinematics::Mat9,
+    f9: Vec9,
     u_dot: DVector<f64>,
+    /// Forward-kinematics cache: q and solution of the last solve, with its LU.
+    fk_q: Vec<f64>,
+    fk_dep: Option<(DependentState, Lu9)>,
+}
+
+impl Workspace {
+    /// M_s of the last evaluation.
+    pub fn mass(&self) -> &DMatrix<f64> {
+        &self.mass
+    }
+
+    /// G (dependent rates per independent speed) of the last evaluation.
+    pub fn velocity_map(&self) -> &Mat9xN {
+        &self.g
+    }
 }
 
 /// The kinematic by-products of an evaluation that outputs need.
@@ -152,6 +175,7 @@ impl MachineModel {
         let tip = |s: &[ShapeFunction]| s.iter().map(|f| f.value(link.length)).collect::<Vec<_>>();
         let geometry = params.effective_geometry();
         let mechanism = Mechanism::new(geometry, &tip(&in_plane), &tip(&out_of_plane));
+        let mechanism_layout = mechanism.layout;
         let rigid = Mechanism::rigid(geometry);
         let mut all = in_plane.clone();
         all.extend(out_of_plane.iter().cloned());
@@ -184,6 +208,7 @@ impl MachineModel {
                 single_out,
             },
             gram: gram * rho_a,
+            pattern: velocity_pattern(mechanism_layout),
             weight: ints * (rho_a * params.gravity),
             link_stiffness,
             link_damping,
@@ -220,8 +245,14 @@ impl MachineModel {
             rates: vec![0.0; ns],
             ml: DMatrix::zeros(ns, ns),
             hl: DVector::zeros(ns),
-            a: DMatrix::zeros(ns, n),
+            x: Mat9xN::zeros(n),
+            z: Mat9xN::zeros(n),
+            wz: crate::mechanism::kinematics::Mat9::zeros(),
+            f9: Vec9::zeros(),
             u_dot: DVector::zeros(n),
+            chol: DMatrix::zeros(n, n),
+            fk_q: vec![f64::NAN; n],
+            fk_dep: None,
         }
     }
 
@@ -253,8 +284,25 @@ impl MachineModel {
         tau
     }
 
+    /// Forward kinematics at q with a cache: an unchanged q (bitwise) and warm start
+    /// reuse the last solution and its LU (the finite-difference Jacobian perturbs u
+    /// alone for half its columns).
+    fn kinematics(&self, q: &[f64], dep: &mut DependentState, ws: &mut Workspace) -> Result<Lu9> {
+        if let Some((d, lu)) = &ws.fk_dep
+            && ws.fk_q.as_slice() == q
+            && d == dep
+        {
+            return Ok(*lu);
+        }
+        let (_, lu) = self.mechanism.forward_factored(q, dep)?;
+        ws.fk_q.copy_from_slice(q);
+        ws.fk_dep = Some((*dep, lu));
+        Ok(lu)
+    }
+
     /// Assembles M_s and Q − h at (q, u) after forward kinematics (`dep` is the warm start
     /// and is updated). Returns the dependent rates and the convective accelerations γ.
+    /// Allocation-free.
     fn assemble(
         &self,
         q: &[f64],
@@ -264,107 +312,91 @@ impl MachineModel {
         ws: &mut Workspace,
     ) -> Result<(Vec9, Vec9)> {
         let mech = &self.mechanism;
-        mech.forward(q, dep)?;
-        let lu = mech.velocity_map(q, dep, &mut ws.g)?;
-        let uv = DVector::from_column_slice(u);
-        let v_dep = Vec9::from_iterator((&ws.g * &uv).iter().copied());
+        let lu = self.kinematics(q, dep, ws)?;
+        mech.velocity_map_with(&lu, q, dep, &mut ws.g)?;
+        let n = self.dofs();
+        let mut v_dep = Vec9::zeros();
+        for (c, uc) in u.iter().enumerate() {
+            if *uc != 0.0 {
+                for r in 0..9 {
+                    v_dep[r] += ws.g[(r, c)] * uc;
+                }
+            }
+        }
         let c = mech.constraint_bias(q, u, dep, &v_dep);
         let gamma = lu
             .solve(&(-c))
             .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
-        let n = self.dofs();
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
         let g = self.params.gravity;
         ws.mass.fill(0.0);
         ws.force.fill(0.0);
+        ws.x.fill(0.0);
+        ws.wz.fill(0.0);
 
-        // Links.
+        // Links: M_l = Σ_ab G_ab E_aᵀ E_b and h_l over the non-zero basis entries.
         for i in 0..CHAINS {
             let chain = mech.chain(q, i, dep.phi[i]);
             chain.velocity_basis(&mut ws.e);
             mech.local_rates(u, i, v_dep[i], &mut ws.rates);
             chain.acceleration_basis(&ws.rates, &mut ws.alpha);
             // W_bk = Σ_a G_ab E_ak.
-            for b in 0..nb {
-                for k in 0..ns {
-                    let mut acc = Vector3::zeros();
-                    for a in 0..nb {
-                        let gab = self.gram[(a, b)];
-                        if gab != 0.0 {
-                            acc += gab * ws.e[a * ns + k];
-                        }
+            for k in 0..ns {
+                for b in 0..nb {
+                    ws.w[b * ns + k] = Vector3::zeros();
+                }
+                for &a in &self.pattern[k] {
+                    let e = ws.e[a * ns + k];
+                    for b in 0..nb {
+                        ws.w[b * ns + k] += self.gram[(a, b)] * e;
                     }
-                    ws.w[b * ns + k] = acc;
                 }
             }
-            // M_l[j][k] = Σ_b E_bj · W_bk;  h_l[j] = Σ_b W_bj · α_b − (gravity)_j.
+            // M_l[j][k] = Σ_b E_bj · W_bk;  f_l[j] = −Σ_b W_bj · α_b − gravity_j.
             for j in 0..ns {
                 for k in j..ns {
                     let mut acc = 0.0;
-                    for b in 0..nb {
+                    for &b in &self.pattern[j] {
                         acc += ws.e[b * ns + j].dot(&ws.w[b * ns + k]);
                     }
                     ws.ml[(j, k)] = acc;
                     ws.ml[(k, j)] = acc;
                 }
                 let mut h = 0.0;
-                let mut grav = 0.0;
                 for b in 0..nb {
                     h += ws.w[b * ns + j].dot(&ws.alpha[b]);
+                }
+                let mut grav = 0.0;
+                for &b in &self.pattern[j] {
                     grav += self.weight[b] * ws.e[b * ns + j].z;
                 }
-                // Local force Q_l − h_l − M_l[:, φ] γ_φ.
                 ws.hl[j] = -grav - h;
             }
             for j in 0..ns {
                 ws.hl[j] -= ws.ml[(j, S_PHI)] * gamma[i];
             }
-            // A = M_l T (ns × n), T: local → global (φ row = G row i).
-            let global = |j: usize| -> Option<usize> {
+            // Local coordinate j → global index; φ (j = S_PHI) has row G_i of T.
+            let o = mech.modal_offset(i);
+            let global = |j: usize| -> usize {
                 match j {
-                    0 => Some(theta_index(i)),
-                    1 => Some(d_index(i)),
-                    S_PHI => None,
-                    m => Some(mech.modal_offset(i) + m - 3),
+                    0 => theta_index(i),
+                    1 => d_index(i),
+                    m => o + m - 3,
                 }
             };
-            ws.a.fill(0.0);
-            for j in 0..ns {
-                for k in 0..ns {
-                    let mjk = ws.ml[(j, k)];
-                    match global(k) {
-                        Some(gk) => ws.a[(j, gk)] += mjk,
-                        None => {
-                            for c in 0..n {
-                                ws.a[(j, c)] += mjk * ws.g[(i, c)];
-                            }
-                        }
-                    }
+            // Direct part Sᵀ M_l S and Sᵀ f_l; the φ parts go through G below.
+            let mass = ws.mass.as_mut_slice();
+            for j in (0..ns).filter(|&j| j != S_PHI) {
+                let gj = global(j);
+                for k in (0..ns).filter(|&k| k != S_PHI) {
+                    mass[gj + n * global(k)] += ws.ml[(j, k)];
                 }
+                ws.force[gj] += ws.hl[j];
+                ws.x[(i, gj)] = ws.ml[(j, S_PHI)];
             }
-            // M_s += Tᵀ A, f += Tᵀ f_l.
-            for j in 0..ns {
-                match global(j) {
-                    Some(gj) => {
-                        for c in 0..n {
-                            ws.mass[(gj, c)] += ws.a[(j, c)];
-                        }
-                        ws.force[gj] += ws.hl[j];
-                    }
-                    None => {
-                        for r in 0..n {
-                            let gr = ws.g[(i, r)];
-                            if gr != 0.0 {
-                                for c in 0..n {
-                                    ws.mass[(r, c)] += gr * ws.a[(j, c)];
-                                }
-                                ws.force[r] += gr * ws.hl[j];
-                            }
-                        }
-                    }
-                }
-            }
+            ws.wz[(i, i)] = ws.ml[(S_PHI, S_PHI)];
+            ws.f9[i] = ws.hl[S_PHI];
         }
 
         // Platform + spindle: v_P = G_P u, ω = G_ω u.
@@ -372,19 +404,58 @@ impl MachineModel {
         let rot = dep.orientation.to_rotation_matrix();
         let iw = rot.matrix() * self.platform_inertia * rot.matrix().transpose();
         let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
-        let gp = ws.g.fixed_rows::<3>(3);
-        let gw = ws.g.fixed_rows::<3>(6);
         let rt = dep.orientation * self.params.geometry.tool_in_platform();
         let gamma_p = Vector3::new(gamma[3], gamma[4], gamma[5]);
         let gamma_w = Vector3::new(gamma[6], gamma[7], gamma[8]);
-        let f_p = Vector3::new(0.0, 0.0, -m_pf * g) - m_pf * gamma_p + Vector3::from(loads.f_tool);
-        let moment =
-            -iw * gamma_w - omega.cross(&(iw * omega)) + rt.cross(&Vector3::from(loads.f_tool));
-        let iw_gw = iw * gw;
-        ws.mass.gemm_tr(m_pf, &gp, &gp, 1.0);
-        ws.mass.gemm_tr(1.0, &gw, &iw_gw, 1.0);
-        ws.force.gemv_tr(1.0, &gp, &f_p, 1.0);
-        ws.force.gemv_tr(1.0, &gw, &moment, 1.0);
+        let tool = Vector3::from(loads.f_tool);
+        let f_p = Vector3::new(0.0, 0.0, -m_pf * g) - m_pf * gamma_p + tool;
+        let moment = -iw * gamma_w - omega.cross(&(iw * omega)) + rt.cross(&tool);
+        for k in 0..3 {
+            ws.wz[(3 + k, 3 + k)] = m_pf;
+            ws.f9[3 + k] = f_p[k];
+            ws.f9[6 + k] = moment[k];
+            for l in 0..3 {
+                ws.wz[(6 + k, 6 + l)] = iw[(k, l)];
+            }
+        }
+        // With X (rows: the link φ couplings) and W = diag(M_l,φφ, m_pf I, I_w):
+        // M_s += Xᵀ G + Gᵀ X + Gᵀ W G = Gᵀ Z + Zᵀ G, Z = ½ W G + X;  f += Gᵀ f9.
+        {
+            let gs = ws.g.as_slice();
+            let zs = ws.z.as_mut_slice();
+            let xs = ws.x.as_slice();
+            // W is block diagonal: the three link scalars, m_pf I and I_w.
+            let w = &ws.wz;
+            for c in 0..n {
+                let gc = &gs[9 * c..9 * c + 9];
+                let zc = &mut zs[9 * c..9 * c + 9];
+                for k in 0..6 {
+                    zc[k] = 0.5 * w[(k, k)] * gc[k] + xs[9 * c + k];
+                }
+                for k in 6..9 {
+                    let v = w[(k, 6)] * gc[6] + w[(k, 7)] * gc[7] + w[(k, 8)] * gc[8];
+                    zc[k] = 0.5 * v + xs[9 * c + k];
+                }
+            }
+            let zs = ws.z.as_slice();
+            let m = ws.mass.as_mut_slice();
+            let f = ws.force.as_mut_slice();
+            for c in 0..n {
+                let (gc, zc) = (&gs[9 * c..9 * c + 9], &zs[9 * c..9 * c + 9]);
+                for r in c..n {
+                    let (gr, zr) = (&gs[9 * r..9 * r + 9], &zs[9 * r..9 * r + 9]);
+                    let mut v = 0.0;
+                    for k in 0..9 {
+                        v += gr[k] * zc[k] + zr[k] * gc[k];
+                    }
+                    m[r + n * c] += v;
+                    if r != c {
+                        m[c + n * r] += v;
+                    }
+                }
+                f[c] += gc.iter().zip(ws.f9.iter()).map(|(a, b)| a * b).sum::<f64>();
+            }
+        }
 
         // Carriage + column at A_i, slider at C_i; actuators and servo.
         let ms = &self.params.masses;
@@ -416,7 +487,8 @@ impl MachineModel {
     }
 
     /// Accelerations u̇ = M_s⁻¹ (Q − h) at (q, u) for the loads; `dep` is the forward
-    /// kinematics warm start (updated). Also returns the dependent rates/accelerations.
+    /// kinematics warm start (updated). Also returns the dependent rates/accelerations;
+    /// M_s and G stay in the workspace for the outputs.
     pub fn accelerations(
         &self,
         q: &[f64],
@@ -427,16 +499,23 @@ impl MachineModel {
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
         let (v_dep, gamma) = self.assemble(q, u, loads, dep, ws)?;
-        let chol = ws.mass.clone().cholesky().ok_or_else(|| {
-            Error::Numerical("generalized mass matrix M_s is not positive definite".into())
-        })?;
+        ws.chol.copy_from(&ws.mass);
         ws.u_dot.copy_from(&ws.force);
-        chol.solve_mut(&mut ws.u_dot);
+        if !cholesky_solve_in_place(&mut ws.chol, ws.u_dot.as_mut_slice()) {
+            return Err(Error::Numerical(
+                "generalized mass matrix M_s is not positive definite".into(),
+            ));
+        }
         if ws.u_dot.iter().any(|v| !v.is_finite()) {
             return Err(Error::Numerical("non-finite accelerations".into()));
         }
         u_dot.copy_from_slice(ws.u_dot.as_slice());
-        let a_dep = Vec9::from_iterator((&ws.g * &ws.u_dot).iter().copied()) + gamma;
+        let mut a_dep = gamma;
+        for (c, ud) in ws.u_dot.iter().enumerate() {
+            for r in 0..9 {
+                a_dep[r] += ws.g[(r, c)] * ud;
+            }
+        }
         Ok(MotionSnapshot { v_dep, a_dep })
     }
 
@@ -518,6 +597,62 @@ impl MachineModel {
         let rt = dep.orientation * self.params.geometry.tool_in_platform();
         Ok(g.fixed_rows::<3>(3) - skew(&rt) * g.fixed_rows::<3>(6))
     }
+}
+
+/// Which basis functions appear in each column of the velocity basis E (chain.rs):
+/// θ: all; d: 1; φ: x and the in-plane shapes; q_in,m: φ_m; q_out,m: ψ_m.
+fn velocity_pattern(layout: ChainLayout) -> Vec<Vec<usize>> {
+    let (p_in, nb) = (layout.p_in, layout.basis());
+    let mut pat = vec![
+        (0..nb).collect(),
+        vec![B_ONE],
+        std::iter::once(B_X)
+            .chain((0..p_in).map(|m| B_SHAPE + m))
+            .collect(),
+    ];
+    for m in 0..layout.modal() {
+        pat.push(vec![B_SHAPE + m]);
+    }
+    pat
+}
+
+/// Solves A x = b for symmetric positive definite A in place: A is overwritten by its
+/// Cholesky factor (lower triangle), b by x. Returns false if A is not positive definite.
+fn cholesky_solve_in_place(a: &mut DMatrix<f64>, b: &mut [f64]) -> bool {
+    let n = a.nrows();
+    let a = a.as_mut_slice();
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+    // Column-major storage; row i of the factor L is kept in column i (entries
+    // a[n i .. n i + i]), so every inner product runs over contiguous memory.
+    for j in 0..n {
+        let (head, tail) = a.split_at_mut(n * (j + 1));
+        let lj = &head[n * j..n * j + j];
+        let d = head[n * j + j] - dot(lj, lj);
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let d = d.sqrt();
+        head[n * j + j] = d;
+        let lj = &head[n * j..n * j + j];
+        for i in j + 1..n {
+            let col = &mut tail[n * (i - j - 1)..n * (i - j)];
+            col[j] = (col[j] - dot(&col[..j], lj)) / d;
+        }
+    }
+    // Forward: L y = b with L(i, k) = a[n i + k].
+    for i in 0..n {
+        let s = b[i] - dot(&a[n * i..n * i + i], &b[..i]);
+        b[i] = s / a[n * i + i];
+    }
+    // Backward: Lᵀ x = y.
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[n * k + i] * b[k];
+        }
+        b[i] = s / a[n * i + i];
+    }
+    true
 }
 
 /// C = 2ζ M (M⁻¹K)^{1/2} = 2ζ M V Ω Vᵀ M with M-orthonormal V (MODEL.md Sec. 5).

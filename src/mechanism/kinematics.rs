@@ -11,14 +11,14 @@
 //! their accelerations a_dep = G u̇ + γ with γ = −H_dep⁻¹ c(q, u) (eqs. 16–17).
 
 use super::chain::{
-    ChainConfig, ChainKinematics, ChainLayout, S_D, S_MODAL, S_PHI, S_THETA, combine,
-    combine_column,
+    ChainConfig, ChainFrame, ChainKinematics, ChainLayout, S_D, S_MODAL, S_PHI, S_THETA,
 };
 use super::geometry::Geometry;
+use super::lu9::Lu9;
 use super::rotation::{rotate, skew};
 use super::{ACTUATED, CHAINS, d_index, theta_index};
 use crate::error::{Error, Result};
-use nalgebra::{Dyn, LU, OMatrix, SMatrix, SVector, U9, UnitQuaternion, Vector3};
+use nalgebra::{Dyn, OMatrix, SMatrix, SVector, U9, UnitQuaternion, Vector3};
 
 /// 9 × 9 matrices of the constraint system.
 pub type Mat9 = SMatrix<f64, 9, 9>;
@@ -30,7 +30,7 @@ pub type Mat9xN = OMatrix<f64, U9, Dyn>;
 /// Newton iterations allowed in forward kinematics.
 const FK_MAX_ITERATIONS: usize = 60;
 /// Converged when the Newton update is below this (m and rad).
-const FK_STEP_TOL: f64 = 1e-14;
+const FK_ACCEPT_STEP: f64 = 1e-9;
 /// A pivot ratio below this marks a singular configuration.
 const SINGULAR_PIVOT_RATIO: f64 = 1e-9;
 
@@ -111,20 +111,44 @@ impl Mechanism {
         )
     }
 
-    /// Tip r_i(L) of link i.
-    pub fn link_tip(&self, q: &[f64], i: usize, phi: f64) -> Vector3<f64> {
-        let mut r = vec![Vector3::zeros(); self.layout.basis()];
-        self.chain(q, i, phi).position_basis(&mut r);
-        combine(&self.tip_basis, &r)
+    /// Deflections at the tip, (w_in(L), w_out(L)), of link i.
+    fn tip_deflection(&self, q: &[f64], i: usize) -> (f64, f64) {
+        let o = self.modal_offset(i);
+        let p_in = self.layout.p_in;
+        let t = &self.tip_basis[2..];
+        let w_in = (0..p_in).map(|m| t[m] * q[o + m]).sum();
+        let w_out = (p_in..self.layout.modal()).map(|m| t[m] * q[o + m]).sum();
+        (w_in, w_out)
     }
 
-    /// ∂r_i(L)/∂s_j for every local coordinate j of chain i (n_s columns).
+    /// Tip r_i(L) of link i and its frame: r(L) = C + L u + w_in(L) n_in + w_out(L) e_t.
+    fn tip(&self, q: &[f64], i: usize, phi: f64) -> (Vector3<f64>, ChainFrame, f64, f64) {
+        let f = ChainFrame::new(q[theta_index(i)], phi);
+        let (w_in, w_out) = self.tip_deflection(q, i);
+        let c = self.geometry.base_radius * f.er + q[d_index(i)] * Vector3::z();
+        let r = c + self.geometry.link_length * f.u + w_in * f.n_in + w_out * f.et;
+        (r, f, w_in, w_out)
+    }
+
+    /// Tip r_i(L) of link i.
+    pub fn link_tip(&self, q: &[f64], i: usize, phi: f64) -> Vector3<f64> {
+        self.tip(q, i, phi).0
+    }
+
+    /// ∂r_i(L)/∂s_j for every local coordinate j of chain i (n_s columns):
+    /// θ: (R_b − L cos φ + w_in sin φ) e_t − w_out e_r;  d: e_z;  φ: L n_in − w_in u;
+    /// q_in,m: φ_m(L) n_in;  q_out,m: ψ_m(L) e_t.
     pub fn link_tip_jacobian(&self, q: &[f64], i: usize, phi: f64, out: &mut [Vector3<f64>]) {
-        let ns = self.layout.coords();
-        let mut e = vec![Vector3::zeros(); self.layout.basis() * ns];
-        self.chain(q, i, phi).velocity_basis(&mut e);
-        for (j, o) in out.iter_mut().enumerate().take(ns) {
-            *o = combine_column(&self.tip_basis, &e, ns, j);
+        let (_, f, w_in, w_out) = self.tip(q, i, phi);
+        let l = self.geometry.link_length;
+        out[S_THETA] =
+            (self.geometry.base_radius - l * f.cphi + w_in * f.sphi) * f.et - w_out * f.er;
+        out[S_D] = Vector3::z();
+        out[S_PHI] = l * f.n_in - w_in * f.u;
+        let p_in = self.layout.p_in;
+        let t = &self.tip_basis[2..];
+        for m in 0..self.layout.modal() {
+            out[S_MODAL + m] = t[m] * if m < p_in { f.n_in } else { f.et };
         }
     }
 
@@ -140,33 +164,37 @@ impl Mechanism {
 
     /// Constraint residual H (eq. 11).
     pub fn residual(&self, q: &[f64], dep: &DependentState) -> Vec9 {
+        self.residual_and_jacobian(q, dep).0
+    }
+
+    /// H and H_dep = ∂H/∂(φ, P, rotation vector) in one pass.
+    pub fn residual_and_jacobian(&self, q: &[f64], dep: &DependentState) -> (Vec9, Mat9) {
         let mut h = Vec9::zeros();
+        let mut m = Mat9::zeros();
+        let l = self.geometry.link_length;
         for i in 0..CHAINS {
-            let r = self.platform_joint(dep, i) - self.link_tip(q, i, dep.phi[i]);
-            h.fixed_rows_mut::<3>(3 * i).copy_from(&r);
+            let (r, f, w_in, _) = self.tip(q, i, dep.phi[i]);
+            let rb = dep.orientation * self.geometry.joint_in_platform(i);
+            h.fixed_rows_mut::<3>(3 * i)
+                .copy_from(&(dep.position + rb - r));
+            m.fixed_view_mut::<3, 1>(3 * i, i)
+                .copy_from(&(w_in * f.u - l * f.n_in));
+            m.fixed_view_mut::<3, 3>(3 * i, 3)
+                .copy_from(&nalgebra::Matrix3::identity());
+            m.fixed_view_mut::<3, 3>(3 * i, 6).copy_from(&(-skew(&rb)));
         }
-        h
+        (h, m)
     }
 
     /// H_dep = ∂H/∂(φ, P, rotation vector) at the current state.
     pub fn dependent_jacobian(&self, q: &[f64], dep: &DependentState) -> Mat9 {
-        let mut m = Mat9::zeros();
-        let mut col = vec![Vector3::zeros(); self.layout.coords()];
-        for i in 0..CHAINS {
-            self.link_tip_jacobian(q, i, dep.phi[i], &mut col);
-            m.fixed_view_mut::<3, 1>(3 * i, i).copy_from(&(-col[S_PHI]));
-            m.fixed_view_mut::<3, 3>(3 * i, 3)
-                .copy_from(&nalgebra::Matrix3::identity());
-            let rb = dep.orientation * self.geometry.joint_in_platform(i);
-            m.fixed_view_mut::<3, 3>(3 * i, 6).copy_from(&(-skew(&rb)));
-        }
-        m
+        self.residual_and_jacobian(q, dep).1
     }
 
     /// H_ind = ∂H/∂q (9 × n_u).
     pub fn independent_jacobian(&self, q: &[f64], dep: &DependentState, out: &mut Mat9xN) {
         out.fill(0.0);
-        let mut col = vec![Vector3::zeros(); self.layout.coords()];
+        let mut col = [Vector3::zeros(); S_MODAL + 2 * crate::link::shape_set::MAX_MODES];
         for i in 0..CHAINS {
             self.link_tip_jacobian(q, i, dep.phi[i], &mut col);
             let rows = 3 * i;
@@ -183,29 +211,20 @@ impl Mechanism {
     }
 
     /// LU of H_dep, or an error if the configuration is singular.
-    pub fn factor_dependent(&self, q: &[f64], dep: &DependentState) -> Result<LU<f64, U9, U9>> {
-        let m = self.dependent_jacobian(q, dep);
-        let lu = m.lu();
-        let u = lu.u();
-        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
-        for k in 0..9 {
-            let p = u[(k, k)].abs();
-            lo = lo.min(p);
-            hi = hi.max(p);
-        }
-        if lo.is_nan() || lo <= SINGULAR_PIVOT_RATIO * hi {
-            return Err(Error::Kinematics(format!(
-                "singular configuration at q_a = {:?} (constraint Jacobian pivot ratio {:.3e})",
-                &q[..ACTUATED],
-                lo / hi
-            )));
-        }
-        Ok(lu)
+    pub fn factor_dependent(&self, q: &[f64], dep: &DependentState) -> Result<Lu9> {
+        checked_lu(self.dependent_jacobian(q, dep), q)
     }
 
     /// Forward kinematics: solves H(q, z) = 0 for the dependent coordinates by Newton's
     /// method, starting from (and updating) `dep`. Returns the number of iterations.
     pub fn forward(&self, q: &[f64], dep: &mut DependentState) -> Result<usize> {
+        self.forward_factored(q, dep).map(|(it, _)| it)
+    }
+
+    /// [`Mechanism::forward`], also returning the LU of H_dep from the last iteration
+    /// (taken at most an accepted update of 1e-9 away from the solution, so it serves
+    /// the velocity map to round-off).
+    pub fn forward_factored(&self, q: &[f64], dep: &mut DependentState) -> Result<(usize, Lu9)> {
         if let Some((k, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Kinematics(format!(
                 "non-finite coordinate q[{k}] = {v} in forward kinematics"
@@ -213,16 +232,19 @@ impl Mechanism {
         }
         let start = *dep;
         for it in 1..=FK_MAX_ITERATIONS {
-            let h = self.residual(q, dep);
-            let lu = self.factor_dependent(q, dep)?;
+            let (h, m) = self.residual_and_jacobian(q, dep);
+            let lu = checked_lu(m, q)?;
             let delta = lu.solve(&(-h)).ok_or_else(|| {
                 Error::Kinematics("singular constraint Jacobian in forward kinematics".into())
             })?;
             // Damp large steps (far from the solution the Newton step can overshoot).
-            let scale = (0.2 / delta.amax()).min(1.0);
+            let size = delta.amax();
+            let scale = (0.2 / size).min(1.0);
             self.apply_step(dep, &(delta * scale));
-            if scale == 1.0 && delta.amax() < FK_STEP_TOL {
-                return Ok(it);
+            // Newton converges quadratically: after an update of δ ≤ 1e-9 the remaining
+            // error is of order δ²/L ≈ 1e-18.
+            if scale == 1.0 && size < FK_ACCEPT_STEP {
+                return Ok((it, lu));
             }
         }
         let res = self.residual(q, dep).amax();
@@ -284,23 +306,48 @@ impl Mechanism {
 
     /// Dependent velocities per independent speed, G = −H_dep⁻¹ H_ind (9 × n_u), and the
     /// LU of H_dep (for the acceleration terms).
-    pub fn velocity_map(
-        &self,
-        q: &[f64],
-        dep: &DependentState,
-        g: &mut Mat9xN,
-    ) -> Result<LU<f64, U9, U9>> {
+    pub fn velocity_map(&self, q: &[f64], dep: &DependentState, g: &mut Mat9xN) -> Result<Lu9> {
         let lu = self.factor_dependent(q, dep)?;
-        self.independent_jacobian(q, dep, g);
-        *g *= -1.0;
-        if !lu.solve_mut(g) {
-            return Err(Error::Kinematics("singular constraint Jacobian".into()));
-        }
+        self.velocity_map_with(&lu, q, dep, g)?;
         Ok(lu)
     }
 
+    /// G = −H_dep⁻¹ H_ind with a given LU of H_dep. H_ind is block sparse (chain i's
+    /// coordinates only enter rows 3i..3i+3), so G's columns are combinations of three
+    /// columns of H_dep⁻¹.
+    pub fn velocity_map_with(
+        &self,
+        lu: &Lu9,
+        q: &[f64],
+        dep: &DependentState,
+        g: &mut Mat9xN,
+    ) -> Result<()> {
+        let hinv = lu
+            .inverse()
+            .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
+        let mut col = [Vector3::zeros(); S_MODAL + 2 * crate::link::shape_set::MAX_MODES];
+        let gs = g.as_mut_slice();
+        for i in 0..CHAINS {
+            self.link_tip_jacobian(q, i, dep.phi[i], &mut col);
+            let o = self.modal_offset(i);
+            let cols = [(theta_index(i), S_THETA), (d_index(i), S_D)]
+                .into_iter()
+                .chain((0..self.layout.modal()).map(|m| (o + m, S_MODAL + m)));
+            for (c, j) in cols {
+                // H_ind[3i + k, c] = −∂r_i/∂s_j[k]  ⇒  G[:, c] = Σ_k H⁻¹[:, 3i + k] ∂r_i/∂s_j[k].
+                let v = col[j];
+                for r in 0..9 {
+                    gs[9 * c + r] =
+                        hinv[r][3 * i] * v.x + hinv[r][3 * i + 1] * v.y + hinv[r][3 * i + 2] * v.z;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// The velocity-product part of the constraint acceleration,
-    /// c_i = ω × (ω × R b_i) − α_i(L), given the dependent rates v_dep = (φ̇, Ṗ, ω).
+    /// c_i = ω × (ω × R b_i) − α_i(L), given the dependent rates v_dep = (φ̇, Ṗ, ω), with
+    /// the tip acceleration α(L) of `ChainKinematics::acceleration_basis` in closed form.
     pub fn constraint_bias(
         &self,
         q: &[f64],
@@ -309,17 +356,24 @@ impl Mechanism {
         v_dep: &Vec9,
     ) -> Vec9 {
         let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
-        let nb = self.layout.basis();
-        let mut alpha = vec![Vector3::zeros(); nb];
-        let mut rates = vec![0.0; self.layout.coords()];
+        let l = self.geometry.link_length;
+        let rbase = self.geometry.base_radius;
         let mut c = Vec9::zeros();
         for i in 0..CHAINS {
-            self.local_rates(u, i, v_dep[i], &mut rates);
-            self.chain(q, i, dep.phi[i])
-                .acceleration_basis(&rates, &mut alpha);
+            let (_, f, w_in, w_out) = self.tip(q, i, dep.phi[i]);
+            let (wd_in, wd_out) = self.tip_deflection(u, i);
+            let (th, ph) = (u[theta_index(i)], v_dep[i]);
+            let n_dot = f.sphi * th * f.et - ph * f.u;
+            let n_ddot = 2.0 * f.cphi * ph * th * f.et - f.sphi * th * th * f.er - ph * ph * f.n_in;
+            let alpha = -rbase * th * th * f.er
+                + l * (2.0 * f.sphi * ph * th * f.et + f.cphi * th * th * f.er - ph * ph * f.u)
+                + 2.0 * wd_in * n_dot
+                + w_in * n_ddot
+                - 2.0 * wd_out * th * f.er
+                - w_out * th * th * f.et;
             let rb = dep.orientation * self.geometry.joint_in_platform(i);
-            let ci = omega.cross(&omega.cross(&rb)) - combine(&self.tip_basis, &alpha);
-            c.fixed_rows_mut::<3>(3 * i).copy_from(&ci);
+            c.fixed_rows_mut::<3>(3 * i)
+                .copy_from(&(omega.cross(&omega.cross(&rb)) - alpha));
         }
         c
     }
@@ -376,6 +430,19 @@ impl Mechanism {
         }
         Ok((qa, phi))
     }
+}
+
+/// LU of H_dep, or an error if its pivots show a singular configuration.
+fn checked_lu(m: Mat9, q: &[f64]) -> Result<Lu9> {
+    let lu = Lu9::new(&m);
+    let ratio = lu.pivot_ratio();
+    if ratio.is_nan() || ratio <= SINGULAR_PIVOT_RATIO {
+        return Err(Error::Kinematics(format!(
+            "singular configuration at q_a = {:?} (constraint Jacobian pivot ratio {ratio:.3e})",
+            &q[..ACTUATED]
+        )));
+    }
+    Ok(lu)
 }
 
 #[cfg(test)]

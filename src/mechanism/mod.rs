@@ -5,6 +5,7 @@
 pub mod chain;
 pub mod geometry;
 pub mod kinematics;
+pub mod lu9;
 pub mod rotation;
 
 pub use geometry::Geometry;

@@ -1,11 +1,10 @@
 //! The outputs of FMU.md computed from the state (MODEL.md Secs. 1, 5).
 
-use crate::dynamics::model::{MachineModel, MotionSnapshot};
+use crate::dynamics::model::{MachineModel, MotionSnapshot, Workspace};
 use crate::error::Result;
-use crate::mechanism::kinematics::Mat9xN;
 use crate::mechanism::rotation::cardan_angles;
 use crate::mechanism::{ACTUATED, CHAINS, DependentState};
-use nalgebra::{DVector, Vector3};
+use nalgebra::Vector3;
 use serde::Serialize;
 
 /// Every output variable of the FMU, SI units.
@@ -47,7 +46,8 @@ fn arr(v: Vector3<f64>) -> [f64; 3] {
 
 impl Outputs {
     /// Outputs at (q, u) with the solved dependent state of the flexible and the rigid
-    /// mechanism and the dependent rates/accelerations of the last evaluation.
+    /// mechanism, and the dependent rates/accelerations and M_s (in `ws`) of the
+    /// evaluation of the accelerations at this state.
     pub fn compute(
         model: &MachineModel,
         q: &[f64],
@@ -55,6 +55,7 @@ impl Outputs {
         dep: &DependentState,
         rigid: &DependentState,
         motion: &MotionSnapshot,
+        ws: &Workspace,
     ) -> Result<Outputs> {
         let mech = &model.mechanism;
         let tool = mech.tooltip(dep);
@@ -67,14 +68,15 @@ impl Outputs {
         let a_tool = Vector3::new(a[3], a[4], a[5])
             + Vector3::new(a[6], a[7], a[8]).cross(&rt)
             + omega.cross(&omega.cross(&rt));
-        let mut g = Mat9xN::zeros(model.dofs());
-        mech.velocity_map(q, dep, &mut g)?;
-        let ke = {
-            let mut d = *dep;
-            let m = model.mass_matrix(q, &mut d)?;
-            let uv = DVector::from_column_slice(u);
-            0.5 * uv.dot(&(&m * &uv))
-        };
+        let m = ws.mass();
+        let n = u.len();
+        let mut ke = 0.0;
+        for c in 0..n {
+            for r in 0..n {
+                ke += u[r] * m[(r, c)] * u[c];
+            }
+        }
+        let ke = 0.5 * ke;
         let pe = model.potential_energy(q, dep);
         let mut o = Outputs {
             tool_r: arr(tool),

@@ -388,7 +388,7 @@ impl Simulator {
         self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
         self.state.rigid_dep = pack(&rigid);
         self.state.dep = pack(&dep);
-        Outputs::compute(&self.model, &q, &u, &dep, &rigid, &motion)
+        Outputs::compute(&self.model, &q, &u, &dep, &rigid, &motion, &self.ws)
     }
 
     /// A snapshot of everything that influences the future.

@@ -1,0 +1,155 @@
+//! LU decomposition with partial pivoting of the 9×9 constraint Jacobian H_dep, on the
+//! stack: the kinematics factor it once or twice per right-hand side, so a fixed-size
+//! kernel pays (nalgebra's generic LU costs several times more here).
+
+use super::kinematics::{Mat9, Mat9xN, Vec9};
+
+/// P H = L U of a 9×9 matrix (L unit lower, U upper, stored together, row-major).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lu9 {
+    lu: [[f64; 9]; 9],
+    perm: [usize; 9],
+}
+
+impl Lu9 {
+    /// Factors `m`. Zero pivots are kept (see [`Lu9::pivot_ratio`]).
+    pub fn new(m: &Mat9) -> Self {
+        let mut a = [[0.0; 9]; 9];
+        for (r, row) in a.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = m[(r, c)];
+            }
+        }
+        let mut perm = [0, 1, 2, 3, 4, 5, 6, 7, 8];
+        for k in 0..9 {
+            let mut p = k;
+            for r in k + 1..9 {
+                if a[r][k].abs() > a[p][k].abs() {
+                    p = r;
+                }
+            }
+            a.swap(k, p);
+            perm.swap(k, p);
+            let pivot = a[k][k];
+            if pivot != 0.0 {
+                let (top, bottom) = a.split_at_mut(k + 1);
+                let rk = &top[k];
+                for row in bottom.iter_mut() {
+                    let f = row[k] / pivot;
+                    row[k] = f;
+                    for c in k + 1..9 {
+                        row[c] -= f * rk[c];
+                    }
+                }
+            }
+        }
+        Lu9 { lu: a, perm }
+    }
+
+    /// min |U_kk| / max |U_kk| (0 for a singular matrix).
+    pub fn pivot_ratio(&self) -> f64 {
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+        for k in 0..9 {
+            let p = self.lu[k][k].abs();
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+        if hi > 0.0 { lo / hi } else { 0.0 }
+    }
+
+    fn solve_in_place(&self, b: &mut [f64; 9]) {
+        let mut x = [0.0; 9];
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = b[self.perm[i]];
+        }
+        for i in 0..9 {
+            let row = &self.lu[i];
+            x[i] -= row[..i].iter().zip(&x[..i]).map(|(l, v)| l * v).sum::<f64>();
+        }
+        for i in (0..9).rev() {
+            let row = &self.lu[i];
+            let s = x[i] - row[i + 1..].iter().zip(&x[i + 1..]).map(|(l, v)| l * v).sum::<f64>();
+            x[i] = s / row[i];
+        }
+        *b = x;
+    }
+
+    /// H⁻¹ b, or None if a pivot is zero.
+    pub fn solve(&self, b: &Vec9) -> Option<Vec9> {
+        if self.pivot_ratio() == 0.0 {
+            return None;
+        }
+        let mut x = [0.0; 9];
+        x.copy_from_slice(b.as_slice());
+        self.solve_in_place(&mut x);
+        Some(Vec9::from_column_slice(&x))
+    }
+
+    /// H⁻¹ as rows (`inv[r][c]`), or None if a pivot is zero.
+    pub fn inverse(&self) -> Option<[[f64; 9]; 9]> {
+        if self.pivot_ratio() == 0.0 {
+            return None;
+        }
+        let mut inv = [[0.0; 9]; 9];
+        for c in 0..9 {
+            let mut e = [0.0; 9];
+            e[c] = 1.0;
+            self.solve_in_place(&mut e);
+            for r in 0..9 {
+                inv[r][c] = e[r];
+            }
+        }
+        Some(inv)
+    }
+
+    /// B ← H⁻¹ B column by column; false if a pivot is zero.
+    pub fn solve_mut(&self, b: &mut Mat9xN) -> bool {
+        if self.pivot_ratio() == 0.0 {
+            return false;
+        }
+        for mut col in b.column_iter_mut() {
+            let mut x = [0.0; 9];
+            x.copy_from_slice(col.as_slice());
+            self.solve_in_place(&mut x);
+            col.copy_from_slice(&x);
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_like_nalgebra() {
+        let m = Mat9::from_fn(|r, c| {
+            ((r * 9 + c) as f64 * 0.37).sin() + if r == c { 3.0 } else { 0.0 }
+        });
+        let b = Vec9::from_fn(|r, _| (r as f64).cos());
+        let x = Lu9::new(&m).solve(&b).unwrap();
+        assert!((m * x - b).amax() < 1e-13);
+        let mut bb = Mat9xN::from_fn(4, |r, c| (r as f64 + 2.0 * c as f64).sin());
+        let orig = bb.clone();
+        assert!(Lu9::new(&m).solve_mut(&mut bb));
+        assert!((m * bb - orig).amax() < 1e-13);
+        let inv = Lu9::new(&m).inverse().unwrap();
+        let inv = Mat9::from_fn(|r, c| inv[r][c]);
+        assert!((m * inv - Mat9::identity()).amax() < 1e-13);
+    }
+
+    #[test]
+    fn pivots_and_singularity() {
+        // Needs pivoting: zero on the diagonal.
+        let mut m = Mat9::identity();
+        m.swap_rows(0, 1);
+        let x = Lu9::new(&m).solve(&Vec9::from_fn(|r, _| r as f64)).unwrap();
+        assert_eq!(x[0], 1.0);
+        assert_eq!(x[1], 0.0);
+        let mut s = Mat9::identity();
+        s[(4, 4)] = 0.0;
+        let lu = Lu9::new(&s);
+        assert_eq!(lu.pivot_ratio(), 0.0);
+        assert!(lu.solve(&Vec9::zeros()).is_none());
+    }
+}
