@@ -11,7 +11,8 @@ use super::outputs::Outputs;
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
 use crate::error::{Error, Result};
-use crate::integrator::{AbsTol, OdeSystem, Radau5, RadauMemory, RadauOptions, StepStats};
+use super::ode::MachineOde;
+use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
 
@@ -124,45 +125,6 @@ fn unpack(a: &[f64; 10]) -> DependentState {
         orientation: nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
             a[6], a[7], a[8], a[9],
         )),
-    }
-}
-
-/// The ODE y' = f(t, y) of the machine for the integrator.
-struct MachineOde<'a> {
-    model: &'a MachineModel,
-    ws: &'a mut Workspace,
-    dep: &'a mut DependentState,
-    inputs: &'a InputSignal,
-    q: Vec<f64>,
-    u_dot: Vec<f64>,
-}
-
-impl MachineOde<'_> {
-    fn split(&mut self, y: &[f64]) {
-        let n = self.model.dofs();
-        self.q.copy_from_slice(&y[..n]);
-        for (k, q0) in self.model.params.q0.iter().enumerate() {
-            self.q[k] += q0;
-        }
-    }
-}
-
-impl OdeSystem for MachineOde<'_> {
-    fn dim(&self) -> usize {
-        2 * self.model.dofs()
-    }
-
-    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), String> {
-        let n = self.model.dofs();
-        self.split(y);
-        let loads = self.inputs.at(t);
-        let (q, u) = (&self.q, &y[n..]);
-        self.model
-            .accelerations(q, u, &loads, self.dep, self.ws, &mut self.u_dot)
-            .map_err(|e| e.to_string())?;
-        dy[..n].copy_from_slice(u);
-        dy[n..].copy_from_slice(&self.u_dot);
-        Ok(())
     }
 }
 
@@ -298,15 +260,7 @@ impl Simulator {
         let before = (self.state.clone(), self.integrator.memory());
         let t_end = t_comm + h;
         let mut dep = unpack(&self.state.dep);
-        let n = self.model.dofs();
-        let mut ode = MachineOde {
-            model: &self.model,
-            ws: &mut self.ws,
-            dep: &mut dep,
-            inputs: &self.inputs,
-            q: vec![0.0; n],
-            u_dot: vec![0.0; n],
-        };
+        let mut ode = MachineOde::new(&self.model, &mut self.ws, &mut dep, &self.inputs);
         let mut t = self.state.t;
         let result = self
             .integrator
