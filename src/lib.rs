@@ -9,6 +9,7 @@ pub mod cli;
 pub mod error;
 pub mod integrator;
 pub mod link;
+pub mod machine_fe;
 pub mod mechanism;
 pub mod numerics;
 pub mod plot;

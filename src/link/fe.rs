@@ -13,17 +13,10 @@ use nalgebra::DMatrix;
 /// Default mesh of the reference.
 pub const DEFAULT_ELEMENTS: usize = 50;
 
-/// Global stiffness and mass of the free–free beam with `elements` elements
-/// (DOFs: w_0, w_0', w_1, w_1', ...), tip load on the last node.
-pub fn beam_matrices(
-    link: &LinkProperties,
-    tip: TipLoad,
-    elements: usize,
-) -> (DMatrix<f64>, DMatrix<f64>) {
-    let n = 2 * (elements + 1);
-    let h = link.length / elements as f64;
-    let ei = link.bending_stiffness();
-    let rho_a = link.mass_per_length();
+/// Stiffness and consistent mass of one Hermite-cubic Euler–Bernoulli element of
+/// length `h`, bending stiffness `ei` and mass per length `rho_a`, in the DOF order
+/// (w_a, w_a', w_b, w_b') (rotary inertia neglected).
+pub fn hermite_element(h: f64, ei: f64, rho_a: f64) -> ([[f64; 4]; 4], [[f64; 4]; 4]) {
     #[rustfmt::skip]
     let ke = [
         [12.0, 6.0 * h, -12.0, 6.0 * h],
@@ -40,13 +33,26 @@ pub fn beam_matrices(
     ];
     let ks = ei / h.powi(3);
     let ms = rho_a * h / 420.0;
+    (ke.map(|r| r.map(|v| ks * v)), me.map(|r| r.map(|v| ms * v)))
+}
+
+/// Global stiffness and mass of the free–free beam with `elements` elements
+/// (DOFs: w_0, w_0', w_1, w_1', ...), tip load on the last node.
+pub fn beam_matrices(
+    link: &LinkProperties,
+    tip: TipLoad,
+    elements: usize,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = 2 * (elements + 1);
+    let h = link.length / elements as f64;
+    let (ke, me) = hermite_element(h, link.bending_stiffness(), link.mass_per_length());
     let mut k = DMatrix::zeros(n, n);
     let mut m = DMatrix::zeros(n, n);
     for e in 0..elements {
         for a in 0..4 {
             for b in 0..4 {
-                k[(2 * e + a, 2 * e + b)] += ks * ke[a][b];
-                m[(2 * e + a, 2 * e + b)] += ms * me[a][b];
+                k[(2 * e + a, 2 * e + b)] += ke[a][b];
+                m[(2 * e + a, 2 * e + b)] += me[a][b];
             }
         }
     }
