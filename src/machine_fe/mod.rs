@@ -1,9 +1,20 @@
 //! Whole-machine finite-element modal reference (issue 5): the three links as 3D frame
 //! elements, the platform and spindle as a rigid body, the joints as linear constraints,
-//! the generalized symmetric eigenproblem, and the classification of every mode.
+//! the generalized symmetric eigenproblem, and the classification of every mode. It is
+//! the independent reference for the shape-function study (our Table 2) and for the
+//! assumed-mode model of the whole machine.
 //!
 //! - [`frame`]: the 12-DOF frame element;
-//! - [`constraints`]: constraint rows and their null-space reduction.
+//! - [`constraints`]: constraint rows and their null-space reduction;
+//! - [`model`]: the machine at a pose (assembly, joints, solution);
+//! - [`classify`]: energy classification of the modes.
 
+pub mod classify;
 pub mod constraints;
 pub mod frame;
+pub mod model;
+
+pub use classify::{ModeClass, ModeKind};
+pub use model::{
+    BodyMasses, FeModes, MachineFe, MachineFeOptions, ServoGains, paper_pose, whole_machine_modes,
+};
