@@ -7,12 +7,16 @@
 //! - [`frame`]: the 12-DOF frame element;
 //! - [`constraints`]: constraint rows and their null-space reduction;
 //! - [`model`]: the machine at a pose (assembly, joints, solution);
-//! - [`classify`]: energy classification of the modes.
+//! - [`classify`]: energy classification of the modes;
+//! - [`convergence`]: frequencies against the mesh;
+//! - [`study`]: the shape-function study against the machine model (our Table 2).
 
 pub mod classify;
 pub mod constraints;
+pub mod convergence;
 pub mod frame;
 pub mod model;
+pub mod study;
 
 pub use classify::{ModeClass, ModeKind};
 pub use model::{

@@ -47,8 +47,8 @@ use crate::numerics::eigen::generalized_symmetric;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::Serialize;
 
-/// Default number of frame elements per link: frequencies below 5 kHz within ~1e-5
-/// of the converged values (see the convergence study).
+/// Default number of frame elements per link: the first twelve modes (up to ~3.1 kHz)
+/// within 2e-5 of the 32-element values (`pkm fe-convergence`), solved in ~0.1 s.
 pub const DEFAULT_ELEMENTS: usize = 16;
 /// Largest mesh accepted (the solver is dense).
 pub const MAX_ELEMENTS: usize = 64;

@@ -143,7 +143,8 @@ impl SweepData {
         s
     }
 
-    fn column(&self, family: Family, k: usize) -> Vec<(f64, f64)> {
+    /// (r, frequency) of the k-th shape of a family alone.
+    pub fn column(&self, family: Family, k: usize) -> Vec<(f64, f64)> {
         let j = self
             .shapes
             .iter()
@@ -168,41 +169,53 @@ impl SweepData {
 
     /// The four panels of Figs. 5(a), 5(b), 6(a), 6(b).
     pub fn charts(&self, e: f64) -> [Chart; 4] {
+        let fe = |j: usize, name: &str| {
+            Series::new(name.to_string(), self.fe_column(j), LineStyle::Markers)
+        };
+        let fixed = "FE reference (fixed base, tip mass)";
+        let pinned = "FE reference (pinned base, tip mass)";
+        self.charts_with_reference(
+            e,
+            [fe(0, fixed), fe(1, fixed), fe(2, pinned), fe(3, pinned)],
+        )
+    }
+
+    /// The four panels with the shape curves of this sweep and a given reference series
+    /// per panel (first and second out-of-plane, first and second in-plane mode).
+    pub fn charts_with_reference(&self, e: f64, reference: [Series; 4]) -> [Chart; 4] {
         let x = "mass ratio r = M/m [-]";
         let y = "natural frequency [Hz]";
         let e_txt = format!("E = {:.0} GPa", e / 1e9);
         let line = |f: Family, k: usize, style| {
             Series::new(format!("{f} shape {k}"), self.column(f, k), style)
         };
-        let fe = |j: usize, name: &str| {
-            Series::new(name.to_string(), self.fe_column(j), LineStyle::Markers)
-        };
+        let [ref_out1, ref_out2, ref_in1, ref_in2] = reference;
         let out1 = Chart::new(format!("(a) first out-of-plane mode ({e_txt})"), x, y)
             .log_x()
             .with(line(Family::FixedMass, 1, LineStyle::Solid))
             .with(line(Family::FixedFree, 1, LineStyle::Dashed))
-            .with(fe(0, "FE reference (fixed base, tip mass)"));
+            .with(ref_out1);
         let out2 = Chart::new(format!("(b) second out-of-plane mode ({e_txt})"), x, y)
             .log_x()
             .with(line(Family::FixedMass, 2, LineStyle::Solid))
             .with(line(Family::FixedFree, 2, LineStyle::Dashed))
             .with(line(Family::FixedPinned, 1, LineStyle::Dashed))
             .with(line(Family::FixedFixed, 1, LineStyle::Dashed))
-            .with(fe(1, "FE reference (fixed base, tip mass)"));
-        let in_k = |k: usize, title: String| {
+            .with(ref_out2);
+        let in_k = |k: usize, title: String, reference: Series| {
             Chart::new(title, x, y)
                 .log_x()
                 .with(line(Family::PinnedMass, k, LineStyle::Solid))
                 .with(line(Family::PinnedPinned, k, LineStyle::Dashed))
                 .with(line(Family::PinnedFree, k, LineStyle::Dashed))
                 .with(line(Family::PinnedFixed, k, LineStyle::Dashed))
-                .with(fe(k + 1, "FE reference (pinned base, tip mass)"))
+                .with(reference)
         };
         [
             out1,
             out2,
-            in_k(1, format!("(a) first in-plane mode ({e_txt})")),
-            in_k(2, format!("(b) second in-plane mode ({e_txt})")),
+            in_k(1, format!("(a) first in-plane mode ({e_txt})"), ref_in1),
+            in_k(2, format!("(b) second in-plane mode ({e_txt})"), ref_in2),
         ]
     }
 
