@@ -1,18 +1,8 @@
 //! The single-link study commands of `pkm`, run as a user would.
 
-use std::process::Command;
+mod common;
 
-fn pkm(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_pkm"))
-        .args(args)
-        .output()
-        .expect("run pkm");
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::{assert_named_errors, assert_png, pkm, temp_dir};
 
 #[test]
 fn link_modes_json_has_the_documented_shape() {
@@ -73,7 +63,7 @@ fn table_output_lists_every_family() {
 
 #[test]
 fn sweep_writes_csv_and_plots() {
-    let dir = std::env::temp_dir().join(format!("pkm-sweep-{}", std::process::id()));
+    let dir = temp_dir("sweep");
     let (code, _, err) = pkm(&[
         "sweep",
         "--from",
@@ -89,8 +79,7 @@ fn sweep_writes_csv_and_plots() {
     let csv = std::fs::read_to_string(dir.join("link_sweep.csv")).unwrap();
     assert_eq!(csv.lines().count(), 6);
     for png in ["fig5_out_of_plane.png", "fig6_in_plane.png"] {
-        let b = std::fs::read(dir.join(png)).unwrap();
-        assert_eq!(&b[1..4], b"PNG");
+        assert_png(&dir, png);
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -125,10 +114,5 @@ fn bad_input_gets_a_named_error_and_non_zero_exit() {
         (&["recommend", "--mass-ratio", "inf"], "--mass-ratio"),
         (&["frobnicate"], "frobnicate"),
     ];
-    for (args, needle) in cases {
-        let (code, out, err) = pkm(args);
-        assert_eq!(code, 2, "{args:?}: exit {code}, {out}{err}");
-        assert!(err.contains(needle), "{args:?}: '{err}' lacks '{needle}'");
-        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
-    }
+    assert_named_errors(cases);
 }

@@ -3,7 +3,17 @@
 
 use crate::error::{Error, Result};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::str::FromStr;
+
+/// The mass option of a command: `--mass-ratio R` or `--platform-mass KG`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum MassOption {
+    /// r = M/m.
+    Ratio(f64),
+    /// Platform + spindle mass (kg).
+    Platform(f64),
+}
 
 /// The options given to one command.
 #[derive(Debug, Default)]
@@ -83,6 +93,51 @@ impl Args {
         let n = self.flags.len();
         self.flags.retain(|f| f != name);
         self.flags.len() != n
+    }
+
+    /// Removes `--mass-ratio` or `--platform-mass` (at most one of them may be given).
+    pub fn take_mass(&mut self) -> Result<Option<MassOption>> {
+        let r = self.take_f64("--mass-ratio")?;
+        let pm = self.take_f64("--platform-mass")?;
+        match (r, pm) {
+            (Some(_), Some(_)) => Err(Error::parameter(
+                "--mass-ratio",
+                "(with --platform-mass)",
+                "give either --mass-ratio or --platform-mass, not both",
+            )),
+            (Some(r), None) => Ok(Some(MassOption::Ratio(r))),
+            (None, Some(m)) => Ok(Some(MassOption::Platform(m))),
+            (None, None) => Ok(None),
+        }
+    }
+
+    /// Removes `--from`, `--to` and `--points` of a sweep over r, overwriting the
+    /// defaults given.
+    pub fn take_range(&mut self, from: &mut f64, to: &mut f64, points: &mut usize) -> Result<()> {
+        if let Some(v) = self.take_f64("--from")? {
+            *from = v;
+        }
+        if let Some(v) = self.take_f64("--to")? {
+            *to = v;
+        }
+        if let Some(v) = self.take::<usize>("--points")? {
+            *points = v;
+        }
+        Ok(())
+    }
+
+    /// Removes the required `--out DIR` of `command`.
+    pub fn take_out(&mut self, command: &str) -> Result<PathBuf> {
+        Ok(self
+            .take::<String>("--out")?
+            .ok_or_else(|| {
+                Error::parameter(
+                    "--out",
+                    "(missing)",
+                    format!("{command} needs an output directory --out DIR"),
+                )
+            })?
+            .into())
     }
 
     /// Errors on any option that no command consumed.

@@ -1,12 +1,11 @@
 //! The single-link study commands: `link-modes`, `sweep`, `recommend`.
 
-use super::args::Args;
+use super::args::{Args, MassOption};
 use crate::error::{Error, Result};
 use crate::study::link_modes::link_modes;
 use crate::study::recommend::recommend;
 use crate::study::sweep::{SweepOptions, sweep};
 use crate::study::{StudyCase, mass_ratio_of_platform};
-use std::path::PathBuf;
 
 /// Reads `--E`, `--mass-ratio` / `--platform-mass` and `--tip-inertia` into a case.
 fn study_case(args: &mut Args) -> Result<StudyCase> {
@@ -14,24 +13,15 @@ fn study_case(args: &mut Args) -> Result<StudyCase> {
     if let Some(e) = args.take_f64("--E")? {
         case.link.youngs_modulus = e;
     }
-    let r = args.take_f64("--mass-ratio")?;
-    let pm = args.take_f64("--platform-mass")?;
-    match (r, pm) {
-        (Some(_), Some(_)) => {
-            return Err(Error::parameter(
-                "--mass-ratio",
-                "(with --platform-mass)",
-                "give either --mass-ratio or --platform-mass, not both",
-            ));
-        }
-        (Some(r), None) => case.mass_ratio = r,
-        (None, Some(m)) => {
+    match args.take_mass()? {
+        Some(MassOption::Ratio(r)) => case.mass_ratio = r,
+        Some(MassOption::Platform(m)) => {
             if m.is_nan() || m < 0.0 {
                 return Err(Error::parameter("--platform-mass", m, "must be >= 0"));
             }
             case.mass_ratio = mass_ratio_of_platform(&case.link, m);
         }
-        (None, None) => {}
+        None => {}
     }
     if let Some(j) = args.take_f64("--tip-inertia")? {
         case.tip_inertia = j;
@@ -57,31 +47,14 @@ pub fn link_modes_cmd(mut args: Args) -> Result<String> {
 /// `pkm sweep`.
 pub fn sweep_cmd(mut args: Args) -> Result<String> {
     let mut o = SweepOptions::default();
-    if let Some(v) = args.take_f64("--from")? {
-        o.from = v;
-    }
-    if let Some(v) = args.take_f64("--to")? {
-        o.to = v;
-    }
-    if let Some(v) = args.take::<usize>("--points")? {
-        o.points = v;
-    }
+    args.take_range(&mut o.from, &mut o.to, &mut o.points)?;
     if let Some(e) = args.take_f64("--E")? {
         o.link.youngs_modulus = e;
     }
     if let Some(j) = args.take_f64("--tip-inertia")? {
         o.tip_inertia = j;
     }
-    let out: PathBuf = args
-        .take::<String>("--out")?
-        .ok_or_else(|| {
-            Error::parameter(
-                "--out",
-                "(missing)",
-                "sweep needs an output directory --out DIR",
-            )
-        })?
-        .into();
+    let out = args.take_out("sweep")?;
     args.finish()?;
     o.link.validate()?;
     let data = sweep(&o)?;
