@@ -1,28 +1,9 @@
 //! The README's figures (tests/readme/) are what the commands it names produce on
 //! this code: regenerate them and compare.
 
-use std::process::Command;
+mod common;
 
-fn pkm(args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_pkm"))
-        .args(args)
-        .output()
-        .expect("run pkm");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn committed(name: &str) -> String {
-    std::fs::read_to_string(format!(
-        "{}/tests/readme/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    ))
-    .unwrap()
-}
+use common::{committed, pkm_ok as pkm};
 
 #[test]
 fn link_modes_table_is_current() {

@@ -39,3 +39,47 @@ pub fn assert_named_errors(cases: &[(&[&str], &str)]) {
         assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
     }
 }
+
+/// Runs `pkm` with `args`, asserts success and returns stdout.
+pub fn pkm_ok(args: &[&str]) -> String {
+    let (code, out, err) = pkm(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    out
+}
+
+/// A file committed under tests/readme/.
+pub fn committed(name: &str) -> String {
+    std::fs::read_to_string(format!(
+        "{}/tests/readme/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    ))
+    .unwrap()
+}
+
+/// Asserts that two texts agree token by token, numbers to a relative `tol` (plus an
+/// absolute 1e-9 for values at round-off); units and punctuation around numbers are
+/// ignored when parsing.
+pub fn assert_same_text(fresh: &str, old: &str, tol: f64) {
+    let fl: Vec<&str> = fresh.lines().collect();
+    let ol: Vec<&str> = old.lines().collect();
+    assert_eq!(fl.len(), ol.len(), "line count");
+    for (a, b) in fl.iter().zip(&ol) {
+        let ta: Vec<&str> = a.split_whitespace().collect();
+        let tb: Vec<&str> = b.split_whitespace().collect();
+        assert_eq!(ta.len(), tb.len(), "'{a}' vs '{b}'");
+        for (x, y) in ta.iter().zip(&tb) {
+            let num = |s: &str| {
+                s.trim_matches(|c: char| !(c.is_ascii_digit() || c == '-' || c == '.' || c == 'e'))
+                    .parse::<f64>()
+                    .ok()
+            };
+            match (num(x), num(y)) {
+                (Some(u), Some(v)) => assert!(
+                    (u - v).abs() <= tol * u.abs().max(v.abs()) + 1e-9,
+                    "'{x}' vs '{y}' in '{a}'"
+                ),
+                _ => assert_eq!(x, y, "in '{a}'"),
+            }
+        }
+    }
+}
