@@ -395,6 +395,10 @@ mod tests {
         assert!(fe.len() >= exact.len(), "{what}: {fe:?}");
         for (k, (f, x)) in fe.iter().zip(exact).enumerate() {
             let rel = (f - x) / x;
+            println!(
+                "{what} mode {}: {f:.6} Hz vs {x:.6} Hz, rel {rel:.2e}",
+                k + 1
+            );
             assert!(
                 rel.abs() < tol,
                 "{what} mode {}: {f} vs {x} ({rel:.2e})",
@@ -489,7 +493,12 @@ mod tests {
             let (k, m) = scalar_field(&beam_element(n), n, rotation);
             let eig = generalized_symmetric(&k, &m).unwrap();
             let f: Vec<f64> = eig.values.iter().map(|v| v.sqrt() / TWO_PI).collect();
-            assert_close(&f[..1], &quarter_wave(modulus, 1), 1e-6, what);
+            assert_close(
+                &f[..1],
+                &quarter_wave(modulus, 1),
+                1e-6,
+                &format!("{what} (400 elements)"),
+            );
             // Any mesh: linear elements with consistent mass have the exact discrete
             // spectrum ω² = (6c²/h²)(1 − cos κh)/(2 + cos κh), κ = (2k−1)π/(2L), which
             // tends to the closed form as h → 0.

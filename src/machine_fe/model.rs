@@ -916,6 +916,43 @@ mod tests {
     }
 
     #[test]
+    fn unsprung_servo_modes_are_the_rigid_mechanism_motions() {
+        // With zero servo gains the six zero modes are the mechanism's motions: their
+        // platform motion and passive angles follow the rigid-link velocity map
+        // G = −H_dep⁻¹ H_ind of `mechanism` for the joint motion δq_a of the mode.
+        let o = MachineFeOptions {
+            servo: Some(ServoGains {
+                kp_theta: 0.0,
+                kp_d: 0.0,
+            }),
+            ..options(4)
+        };
+        let m = MachineFe::new(&paper_pose(), &o).unwrap();
+        let fe = m.solve().unwrap();
+        let mech = Mechanism::rigid(Geometry::TABLE1);
+        let mut g = crate::mechanism::kinematics::Mat9xN::zeros(ACTUATED);
+        mech.velocity_map(&paper_pose(), &m.pose, &mut g).unwrap();
+        for md in &fe.modes[..6] {
+            assert!(md.frequency_hz < 1.0, "{}", md.frequency_hz);
+            let x = &md.shape;
+            let dq = DVector::from_fn(ACTUATED, |j, _| x[m.servo_dof(j).unwrap()]);
+            let dep = &g * &dq;
+            let pm = m.platform_motion(x);
+            let scale = dq.amax();
+            for k in 0..6 {
+                assert!((pm[k] - dep[3 + k]).abs() < 1e-9 * scale, "platform {k}");
+            }
+            for i in 0..CHAINS {
+                // Rotation α about e_t turns u by −α n_in: δφ = −α.
+                let d = m.node_dof(i, 0) + 3;
+                let rot = Vector3::new(x[d], x[d + 1], x[d + 2]);
+                let alpha = rot.dot(&m.chains[i].frame.et);
+                assert!((dep[i] + alpha).abs() < 1e-9 * scale, "phi {i}");
+            }
+        }
+    }
+
+    #[test]
     fn heavy_platform_matches_the_rigid_platform_on_link_springs() {
         // r = 1000: the links' inertia is negligible; each link is a spring on its joint:
         // EA/L along u, 3EI/L³ along e_t (clamped out of plane, free tip rotation), none
@@ -947,6 +984,11 @@ mod tests {
         for k in 0..6 {
             let exact = eig.values[k].sqrt() / TWO_PI;
             let rel = (fe.modes[k].frequency_hz - exact) / exact;
+            println!(
+                "heavy platform mode {}: FE {:.6} Hz, spring model {exact:.6} Hz, rel {rel:.2e}",
+                k + 1,
+                fe.modes[k].frequency_hz
+            );
             assert!(
                 rel.abs() < 5e-4,
                 "mode {}: {} vs {exact} ({rel:.2e})",
@@ -987,6 +1029,10 @@ mod tests {
             })
             .unwrap();
         let rel = (md.frequency_hz - exact) / exact;
+        println!(
+            "machine mode {}: {:.6} Hz, pinned-pinned {exact:.6} Hz, rel {rel:.2e}, platform KE {:.1e}",
+            md.index, md.frequency_hz, md.class.platform_kinetic
+        );
         assert!(
             rel.abs() < 1e-6 && rel > -1e-9,
             "{} vs {exact}: {rel:.2e}",
@@ -1003,10 +1049,11 @@ mod tests {
     #[test]
     #[allow(clippy::needless_range_loop)]
     fn nested_meshes_lower_every_frequency_at_the_expected_rate() {
-        // Nested conforming meshes: every frequency falls monotonically. Axially rigid
-        // links: Hermite bending only, error ∝ h⁴ (ratio 16 per halving); axially
-        // flexible: the linear axial elements add an h² part.
-        for (axially_rigid, min_ratio) in [(true, 12.0), (false, 3.5)] {
+        // Nested conforming meshes: every frequency falls monotonically. Hermite bending
+        // elements: error ∝ h⁴ (ratio 16 per halving). The linear axial elements (h²)
+        // carry too little of the energy of these modes to show (measured 14.8–15.8
+        // both with and without axial rigidity).
+        for (axially_rigid, min_ratio) in [(true, 12.0), (false, 12.0)] {
             let f: Vec<Vec<f64>> = [2, 4, 8, 16]
                 .iter()
                 .map(|&n| {
@@ -1033,6 +1080,12 @@ mod tests {
                     );
                 }
                 let (d1, d2) = (f[1][k] - f[2][k], f[2][k] - f[3][k]);
+                println!(
+                    "axially rigid {axially_rigid}, mode {}: f = {:.4?} Hz, (f4 - f8)/(f8 - f16) = {:.2}",
+                    k + 1,
+                    [f[0][k], f[1][k], f[2][k], f[3][k]],
+                    d1 / d2
+                );
                 if d2 > 1e-8 * f[3][k] {
                     assert!(
                         d1 / d2 > min_ratio,
@@ -1087,6 +1140,7 @@ mod tests {
         };
         let servo = MachineFe::new(&paper_pose(), &o).unwrap().solve().unwrap();
         for m in &servo.modes[..6] {
+            println!("servo mode {}: {:.3} Hz", m.index, m.frequency_hz);
             assert_eq!(m.class.kind, ModeKind::Servo);
             assert!(m.class.servo > 0.99, "{}", m.class.servo);
             assert!((33.0..40.0).contains(&m.frequency_hz), "{}", m.frequency_hz);
@@ -1100,6 +1154,13 @@ mod tests {
         // The link modes stay near the locked ones.
         for k in 0..12 {
             let rel = (fs[k + 6] - fl[k]) / fl[k];
+            println!(
+                "servo mode {}: {:.3} Hz, locked mode {}: {:.3} Hz ({rel:+.4})",
+                k + 7,
+                fs[k + 6],
+                k + 1,
+                fl[k]
+            );
             assert!(
                 rel.abs() < 0.05,
                 "mode {}: {} vs {} ({rel:.3})",
@@ -1168,6 +1229,10 @@ mod tests {
             assert!(*e <= coarse.frequency_hz);
             // Richardson from 8/16 elements is as good as 32 elements.
             let rel = (e - f.frequency_hz) / f.frequency_hz;
+            println!(
+                "extrapolated mode {}: {e:.6} Hz vs 32 elements {:.6} Hz ({rel:.1e})",
+                f.index, f.frequency_hz
+            );
             assert!(
                 rel.abs() < 2e-6,
                 "mode {}: {e} vs {}",
