@@ -15,6 +15,7 @@ pub mod dynamics;
 pub mod error;
 pub mod integrator;
 pub mod link;
+pub mod machine_fe;
 pub mod mechanism;
 pub mod numerics;
 pub mod plot;

@@ -21,7 +21,10 @@ fn radau_agrees_with_an_independent_explicit_integrator_on_the_machine() {
     let mut y0 = vec![0.0; 2 * n];
     y0[6..n].copy_from_slice(&q[6..]);
     let inputs = InputSignal {
-        value: Loads { f_tool: [1.0, 1.0, 10.0], ..Loads::default() },
+        value: Loads {
+            f_tool: [1.0, 1.0, 10.0],
+            ..Loads::default()
+        },
         ..InputSignal::default()
     };
     let quiet = InputSignal::default();
@@ -45,7 +48,11 @@ fn radau_agrees_with_an_independent_explicit_integrator_on_the_machine() {
         results.push(y);
     }
     // Modal coordinates are ~1e-7 m: agreement to 1e-12 m is 1e-5 of the motion.
-    let dq = results[0][..n].iter().zip(&results[1][..n]).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let dq = results[0][..n]
+        .iter()
+        .zip(&results[1][..n])
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
     let scale = results[0][6..n].iter().map(|v| v.abs()).fold(0.0, f64::max);
     eprintln!("Radau vs DOP853 after 10 ms: max |dq| = {dq:.3e} (modal scale {scale:.3e})");
     assert!(dq < 1e-5 * scale, "{dq:e} vs {scale:e}");
@@ -70,7 +77,11 @@ fn tool_jacobian_matches_finite_differences() {
             model.mechanism.tooltip(&d)
         };
         let fd = (tip(h) - tip(-h)) / (2.0 * h);
-        assert!((fd - j.column(k)).amax() < 1e-7, "column {k}: {fd} vs {}", j.column(k));
+        assert!(
+            (fd - j.column(k)).amax() < 1e-7,
+            "column {k}: {fd} vs {}",
+            j.column(k)
+        );
     }
 }
 
@@ -91,15 +102,27 @@ fn experiment(r: f64, out: Option<&str>, inp: Option<&str>, stop: f64) -> [f64; 
     if let Some(s) = inp {
         p.in_plane = ShapeChoice::Set(ShapeSet::parse(s).unwrap());
     }
-    let exp = ImpulseExperiment { stop, step: 2e-5, ..ImpulseExperiment::default() };
-    let res = run(MachineModel::new(p).unwrap(), SolverOptions::default(), &exp).unwrap();
+    let exp = ImpulseExperiment {
+        stop,
+        step: 2e-5,
+        ..ImpulseExperiment::default()
+    };
+    let res = run(
+        MachineModel::new(p).unwrap(),
+        SolverOptions::default(),
+        &exp,
+    )
+    .unwrap();
     peak_to_peak(&res, exp.start)
 }
 
 #[test]
 fn paper_trends_of_section_4_3() {
     // Frequency falls with the mass ratio.
-    let f: Vec<f64> = [1.0 / 300.0, 2.0 / 3.0, 50.0].iter().map(|r| first_locked_mode(*r)).collect();
+    let f: Vec<f64> = [1.0 / 300.0, 2.0 / 3.0, 50.0]
+        .iter()
+        .map(|r| first_locked_mode(*r))
+        .collect();
     eprintln!("first locked mode: {f:?} Hz");
     assert!(f[0] > f[1] && f[1] > f[2], "{f:?}");
     // Fixed-free under-predicts the amplitude against fixed-mass (Table 3, set 1(b)).
@@ -111,10 +134,20 @@ fn paper_trends_of_section_4_3() {
     }
     // In-plane shapes contribute little: changing them moves the response by < 1%.
     let pm = experiment(1.0 / 300.0, None, Some("pinned-mass:1,pinned-mass:2"), 0.03);
-    let pp = experiment(1.0 / 300.0, None, Some("pinned-pinned:1,pinned-pinned:2"), 0.03);
+    let pp = experiment(
+        1.0 / 300.0,
+        None,
+        Some("pinned-pinned:1,pinned-pinned:2"),
+        0.03,
+    );
     eprintln!("r = 1/300 peak-to-peak: pinned-mass {pm:?}, pinned-pinned {pp:?}");
     for k in 0..3 {
-        assert!((pm[k] - pp[k]).abs() < 0.01 * pp[k], "axis {k}: {} vs {}", pm[k], pp[k]);
+        assert!(
+            (pm[k] - pp[k]).abs() < 0.01 * pp[k],
+            "axis {k}: {} vs {}",
+            pm[k],
+            pp[k]
+        );
     }
 }
 
@@ -128,13 +161,26 @@ fn bad_input_is_an_error_naming_the_cause() {
         other => panic!("expected a kinematics error, got {other:?}"),
     }
     // Modes out of range.
-    let p = MachineParameters { modes: 0, ..Default::default() };
-    assert!(MachineModel::new(p).unwrap_err().to_string().contains("modes"));
+    let p = MachineParameters {
+        modes: 0,
+        ..Default::default()
+    };
+    assert!(
+        MachineModel::new(p)
+            .unwrap_err()
+            .to_string()
+            .contains("modes")
+    );
     // A non-finite load is refused and the state is kept.
     let model = MachineModel::new(MachineParameters::default()).unwrap();
     let mut sim = Simulator::new(model, SolverOptions::default(), 0.0).unwrap();
     let before = sim.snapshot();
-    let e = sim.set_inputs(Loads { f_tool: [0.0, f64::NAN, 0.0], ..Loads::default() }).unwrap_err();
+    let e = sim
+        .set_inputs(Loads {
+            f_tool: [0.0, f64::NAN, 0.0],
+            ..Loads::default()
+        })
+        .unwrap_err();
     assert!(e.to_string().contains("F_tool[2]"), "{e}");
     assert_eq!(sim.snapshot(), before);
     // A communication point that is not the instance time.

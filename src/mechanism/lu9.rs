@@ -64,11 +64,20 @@ impl Lu9 {
         }
         for i in 0..9 {
             let row = &self.lu[i];
-            x[i] -= row[..i].iter().zip(&x[..i]).map(|(l, v)| l * v).sum::<f64>();
+            x[i] -= row[..i]
+                .iter()
+                .zip(&x[..i])
+                .map(|(l, v)| l * v)
+                .sum::<f64>();
         }
         for i in (0..9).rev() {
             let row = &self.lu[i];
-            let s = x[i] - row[i + 1..].iter().zip(&x[i + 1..]).map(|(l, v)| l * v).sum::<f64>();
+            let s = x[i]
+                - row[i + 1..]
+                    .iter()
+                    .zip(&x[i + 1..])
+                    .map(|(l, v)| l * v)
+                    .sum::<f64>();
             x[i] = s / row[i];
         }
         *b = x;

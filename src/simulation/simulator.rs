@@ -7,11 +7,11 @@
 //! the actuated coordinates from q0 makes the relative tolerance act on the motion,
 //! not on the 0.16 m slider heights.
 
+use super::ode::MachineOde;
 use super::outputs::Outputs;
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
 use crate::error::{Error, Result};
-use super::ode::MachineOde;
 use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
