@@ -290,3 +290,22 @@ pub fn simulate_cmd(mut args: Args) -> Result<String> {
     }
     write_report(&out, &cases, &results, &exp)
 }
+
+/// `pkm cross-check`: assumed-mode against finite-element frequencies for p = 1..6.
+pub fn cross_check_cmd(mut args: Args) -> Result<String> {
+    let p = machine_parameters(&mut args)?;
+    let shown = args.take::<usize>("--show")?.unwrap_or(18);
+    args.finish()?;
+    let c = crate::study::cross_check::cross_check(&p)?;
+    let mut s = format!(
+        "assumed-mode (actuators locked, no gravity prestress) against the axially rigid FE \
+         model (16/32 elements per link, extrapolated; torsion modes omitted), r = {:.6}\n\n",
+        p.mass_ratio()
+    );
+    for (k, (i, o)) in c.sets.iter().enumerate() {
+        s += &format!("p = {}: in-plane {i}; out-of-plane {o}\n", k + 1);
+    }
+    s += "\nfrequency [Hz] (relative gap to FE)\n\n";
+    s += &c.table(shown);
+    Ok(s)
+}

@@ -40,6 +40,9 @@ commands:
       (and case2.csv with --compare-* or --case) and DIR/tooltip.png.
       --case runs a set of Table 3 (1a r=1/300, 1b r=2/3, 1c r=50) or Table 4
       (2a, 2b, 2c) against its reference.
+  cross-check [machine options] [--show K]
+      the assumed-mode whole-machine frequencies (actuators locked) for p = 1..6
+      against the axially rigid finite-element model, as a Markdown table.
   bench [--max-modes P] [--quick]
       cost of one right-hand side and one Jacobian for p = 1..P, and the throughput
       of the paper's experiment (simulated seconds per wall-clock second).
@@ -87,6 +90,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         "bench" => bench::bench_cmd(Args::parse(rest, &["--quick"])?),
+        "cross-check" => machine::cross_check_cmd(Args::parse(rest, &machine_flags)?),
         "fe-modes" => fe::fe_modes_cmd(Args::parse(rest, &flags)?),
         "fe-convergence" => fe::fe_convergence_cmd(Args::parse(rest, &flags)?),
         "shape-study" => fe::shape_study_cmd(Args::parse(rest, &flags)?),

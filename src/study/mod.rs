@@ -1,6 +1,7 @@
 //! The paper's single-link shape-function study (Sec. 4.2, Figs. 5–6, Table 2):
 //! frequencies per family, sweeps over the mass ratio, and the recommended sets.
 
+pub mod cross_check;
 pub mod link_modes;
 pub mod paper;
 pub mod recommend;
