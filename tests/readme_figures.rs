@@ -25,3 +25,13 @@ fn sweep_csv_is_current() {
     }
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn machine_modes_table_is_current() {
+    // Numbers to 1e-6 relative: the modal analysis uses finite differences.
+    common::assert_same_text(
+        &pkm(&["machine-modes"]),
+        &committed("machine_modes.txt"),
+        1e-6,
+    );
+}

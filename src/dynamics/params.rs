@@ -2,34 +2,12 @@
 //! defaults from Table 1 and Sec. 4.3 and validation whose messages name the FMU
 //! variable and its value.
 
-use crate::error::{Error, Result, require_finite, require_non_negative, require_positive};
+use crate::error::{Error, Result, require_finite, require_non_negative};
 use crate::link::LinkProperties;
 use crate::link::shape::{Direction, Family};
 use crate::link::shape_set::{ShapeSet, validate_modes};
-use crate::mechanism::{ACTUATED, Geometry};
-
-/// Masses of the bodies (kg), Table 1.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Masses {
-    /// Circular actuator (carriage), each: `mass.carriage`.
-    pub carriage: f64,
-    /// Vertical actuator joint/housing (slider), each: `mass.slider`.
-    pub slider: f64,
-    /// Column, each: `mass.column`.
-    pub column: f64,
-    /// Platform + spindle: `mass.platform`.
-    pub platform: f64,
-}
-
-impl Masses {
-    /// Table 1.
-    pub const TABLE1: Masses = Masses {
-        carriage: 0.328,
-        slider: 0.545,
-        column: 0.976,
-        platform: 0.158,
-    };
-}
+pub use crate::mechanism::Masses;
+use crate::mechanism::{ACTUATED, Geometry, Q_A0};
 
 /// Which admissible functions a direction uses (`shape.in_plane`, `shape.out_of_plane`,
 /// `shape.*_set`).
@@ -187,14 +165,7 @@ impl Default for MachineParameters {
             link: LinkProperties::TABLE1,
             geometry: Geometry::TABLE1,
             masses: Masses::TABLE1,
-            q0: [
-                30f64.to_radians(),
-                140f64.to_radians(),
-                280f64.to_radians(),
-                0.164,
-                0.163,
-                0.163,
-            ],
+            q0: Q_A0,
             modes: 2,
             out_of_plane: ShapeChoice::Recommended,
             in_plane: ShapeChoice::Recommended,
@@ -252,10 +223,7 @@ impl MachineParameters {
         let mut g = self.geometry;
         g.link_length = self.link.length;
         g.validate()?;
-        require_positive("mass.carriage", self.masses.carriage)?;
-        require_positive("mass.slider", self.masses.slider)?;
-        require_positive("mass.column", self.masses.column)?;
-        require_positive("mass.platform", self.masses.platform)?;
+        self.masses.validate()?;
         for i in 0..3 {
             require_finite(&format!("q0.theta[{}]", i + 1), self.q0[i])?;
             require_finite(&format!("q0.d[{}]", i + 1), self.q0[3 + i])?;

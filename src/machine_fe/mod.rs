@@ -18,7 +18,8 @@ pub mod frame;
 pub mod model;
 pub mod study;
 
+pub use crate::mechanism::Masses;
 pub use classify::{ModeClass, ModeKind};
 pub use model::{
-    BodyMasses, FeModes, MachineFe, MachineFeOptions, ServoGains, paper_pose, whole_machine_modes,
+    FeModes, MachineFe, MachineFeOptions, ServoGains, paper_pose, whole_machine_modes,
 };

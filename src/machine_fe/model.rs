@@ -36,13 +36,14 @@
 use super::classify::{ModeClass, classify};
 use super::constraints::{Constraints, Row};
 use super::frame::{FrameElement, FrameSection, Mat12, NODE_DOFS, Vec12};
-use crate::error::{Error, Result, require_non_negative, require_positive};
+use crate::error::{Error, Result, require_non_negative};
 use crate::link::LinkProperties;
 use crate::mechanism::chain::ChainFrame;
 use crate::mechanism::rotation::cardan_angles;
 use crate::mechanism::{
     ACTUATED, CHAINS, DependentState, Geometry, Mechanism, d_index, theta_index,
 };
+use crate::mechanism::{Masses, Q_A0};
 use crate::numerics::eigen::generalized_symmetric;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::Serialize;
@@ -54,48 +55,6 @@ pub const DEFAULT_ELEMENTS: usize = 16;
 pub const MAX_ELEMENTS: usize = 64;
 /// Poisson's ratio of the links (MODEL.md Sec. 1, assumption), for G = E/(2(1+ν)).
 pub const DEFAULT_POISSON: f64 = 0.3;
-
-/// Masses of the rigid bodies (MODEL.md Sec. 5, Table 1).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct BodyMasses {
-    /// Carriage of circular actuator i (kg), point mass at A_i.
-    pub carriage: f64,
-    /// Column i (kg), point mass at A_i, rigid with the carriage.
-    pub column: f64,
-    /// Slider i (vertical actuator joint/housing, kg), point mass at C_i.
-    pub slider: f64,
-    /// Platform + spindle (kg), solid cylinder.
-    pub platform: f64,
-}
-
-impl BodyMasses {
-    /// Table 1.
-    pub const TABLE1: BodyMasses = BodyMasses {
-        carriage: 0.328,
-        column: 0.976,
-        slider: 0.545,
-        platform: 0.158,
-    };
-
-    /// The same masses with another platform mass.
-    pub fn with_platform(self, platform: f64) -> Self {
-        BodyMasses { platform, ..self }
-    }
-
-    /// The platform mass that gives the mass ratio r = (m_pf/3)/m for `link`.
-    pub fn with_mass_ratio(self, link: &LinkProperties, mass_ratio: f64) -> Self {
-        self.with_platform(mass_ratio * CHAINS as f64 * link.mass())
-    }
-
-    /// Checks the masses (platform > 0, the others ≥ 0).
-    pub fn validate(&self) -> Result<()> {
-        require_non_negative("mass.carriage", self.carriage)?;
-        require_non_negative("mass.column", self.column)?;
-        require_non_negative("mass.slider", self.slider)?;
-        require_positive("mass.platform", self.platform)?;
-        Ok(())
-    }
-}
 
 /// Joint servo stiffnesses (FMU.md `servo.Kp_theta`, `servo.Kp_d`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -146,7 +105,7 @@ pub struct MachineFeOptions {
     /// Poisson's ratio ν (torsion only).
     pub poisson: f64,
     /// Rigid-body masses.
-    pub masses: BodyMasses,
+    pub masses: Masses,
     /// Frame elements per link.
     pub elements: usize,
     /// Axially rigid links.
@@ -163,7 +122,7 @@ impl Default for MachineFeOptions {
             geometry: Geometry::TABLE1,
             link: LinkProperties::TABLE1,
             poisson: DEFAULT_POISSON,
-            masses: BodyMasses::TABLE1,
+            masses: Masses::TABLE1,
             elements: DEFAULT_ELEMENTS,
             axially_rigid: false,
             servo: None,
@@ -676,13 +635,13 @@ impl FeModes {
 /// The cross-check entry point: FE frequencies and classified modes of the whole
 /// machine at the actuated coordinates `q_a` (rad, m), for the link `link`, the body
 /// masses `masses` (Table 1 with the platform mass set, e.g.
-/// `BodyMasses::TABLE1.with_platform(m)`), `elements` frame elements per link, axially
+/// `Masses::TABLE1.with_platform(m)`), `elements` frame elements per link, axially
 /// rigid links or not, and the FMU's default servo springs instead of locked actuators
 /// or not. Geometry Table 1, ν = 0.3.
 pub fn whole_machine_modes(
     q_a: &[f64; ACTUATED],
     link: &LinkProperties,
-    masses: &BodyMasses,
+    masses: &Masses,
     elements: usize,
     axially_rigid: bool,
     servo: bool,
@@ -735,16 +694,9 @@ pub fn pose_text(q: &[f64; ACTUATED]) -> String {
     )
 }
 
-/// The paper's initial configuration q_a0 = (30°, 140°, 280°, 0.164, 0.163, 0.163).
+/// The paper's initial configuration q_a0 (`mechanism::Q_A0`).
 pub fn paper_pose() -> [f64; ACTUATED] {
-    [
-        30f64.to_radians(),
-        140f64.to_radians(),
-        280f64.to_radians(),
-        0.164,
-        0.163,
-        0.163,
-    ]
+    Q_A0
 }
 
 #[cfg(test)]
@@ -876,7 +828,7 @@ mod tests {
         let eig = generalized_symmetric(&k, &mp).unwrap();
         assert!(eig.values.iter().all(|v| v.abs() < 1e-12), "{}", eig.values);
         // The platform's mass matrix: m on translations, the cylinder's inertia.
-        let ms = BodyMasses::TABLE1.platform;
+        let ms = Masses::TABLE1.platform;
         let g = Geometry::TABLE1;
         let (r, t) = (g.platform_radius, g.platform_thickness);
         let trace = mp[(3, 3)] + mp[(4, 4)] + mp[(5, 5)];
@@ -959,7 +911,7 @@ mod tests {
         // along n_in (the pin). K_p = Σ J_iᵀ k_i J_i with J_i = [I, −[R b_i]×].
         let link = LinkProperties::TABLE1;
         let o = MachineFeOptions {
-            masses: BodyMasses::TABLE1.with_mass_ratio(&link, 1000.0),
+            masses: Masses::TABLE1.with_mass_ratio(&link, 1000.0),
             ..options(8)
         };
         let m = MachineFe::new(&paper_pose(), &o).unwrap();
@@ -1211,7 +1163,7 @@ mod tests {
     #[test]
     fn the_entry_point_and_the_extrapolation_agree_with_the_model() {
         let link = LinkProperties::TABLE1;
-        let masses = BodyMasses::TABLE1.with_mass_ratio(&link, 2.0 / 3.0);
+        let masses = Masses::TABLE1.with_mass_ratio(&link, 2.0 / 3.0);
         assert!((masses.platform - 2.0 * link.mass()).abs() < 1e-15);
         let a = whole_machine_modes(&paper_pose(), &link, &masses, 8, true, false).unwrap();
         assert!((a.mass_ratio - 2.0 / 3.0).abs() < 1e-12 && a.axially_rigid && !a.servo);
@@ -1260,7 +1212,7 @@ mod tests {
         );
         check(
             MachineFeOptions {
-                masses: BodyMasses::TABLE1.with_platform(0.0),
+                masses: Masses::TABLE1.with_platform(0.0),
                 ..options(4)
             },
             "mass.platform",

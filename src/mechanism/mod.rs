@@ -2,12 +2,14 @@
 //! its flexible link, and the closed-loop kinematics (constraints, inverse and forward
 //! kinematics, velocity and acceleration of the dependent coordinates).
 
+pub mod bodies;
 pub mod chain;
 pub mod geometry;
 pub mod kinematics;
 pub mod lu9;
 pub mod rotation;
 
+pub use bodies::{Masses, Q_A0};
 pub use geometry::Geometry;
 pub use kinematics::{DependentState, Mechanism};
 

@@ -60,6 +60,10 @@ impl SolverOptions {
             rtol: self.rtol,
             atol: AbsTol::Scalar(self.atol),
             max_step: self.max_step,
+            // A finite-difference Jacobian costs n + 1 right-hand sides: keep it unless
+            // Newton contracts slower than 0.1 per iteration (Hairer's advice for
+            // expensive Jacobians).
+            jac_recompute_theta: 0.1,
             ..RadauOptions::default()
         }
     }

@@ -11,7 +11,7 @@ use crate::dynamics::{MachineModel, MachineParameters};
 use crate::error::Result;
 use crate::link::shape_set::MAX_MODES;
 use crate::machine_fe::model::extrapolated_frequencies_hz;
-use crate::machine_fe::{BodyMasses, MachineFe, MachineFeOptions, ModeKind};
+use crate::machine_fe::{MachineFe, MachineFeOptions, Masses, ModeKind};
 use std::fmt::Write as _;
 
 /// Frequencies of both models for one parameter set.
@@ -42,16 +42,10 @@ pub fn cross_check(params: &MachineParameters) -> Result<CrossCheck> {
             model.shapes.out_of_plane_set.to_string(),
         ));
     }
-    let m = &params.masses;
     let options = MachineFeOptions {
         geometry: params.effective_geometry(),
         link: params.link,
-        masses: BodyMasses {
-            carriage: m.carriage,
-            column: m.column,
-            slider: m.slider,
-            platform: m.platform,
-        },
+        masses: params.masses,
         axially_rigid: true,
         ..MachineFeOptions::default()
     };
