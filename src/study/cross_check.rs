@@ -11,7 +11,7 @@ use crate::dynamics::{MachineModel, MachineParameters};
 use crate::error::Result;
 use crate::link::shape_set::MAX_MODES;
 use crate::machine_fe::model::extrapolated_frequencies_hz;
-use crate::machine_fe::{MachineFe, MachineFeOptions, Masses, ModeKind};
+use crate::machine_fe::{MachineFe, MachineFeOptions, ModeKind};
 use std::fmt::Write as _;
 
 /// Frequencies of both models for one parameter set.
