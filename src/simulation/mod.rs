@@ -3,6 +3,7 @@
 
 pub mod cases;
 pub mod experiment;
+pub mod linearized;
 pub mod ode;
 pub mod outputs;
 pub mod report;

@@ -1,0 +1,662 @@
+//! The `linearized` integration path (issue 6): the motion is split into a linearisation
+//! point y* and a perturbation z = y − y* that is propagated exactly for the affine
+//! model
+//!
+//!   ż = F(y*, w*) + A z + B (w(t) − w*),   A = ∂F/∂y, B = ∂F/∂w at (y*, w*),
+//!
+//! over a communication step of length h with the inputs held (w constant) or ramped
+//! (w(t) = w_k + ẇ_k (t − t_k), from the input derivatives). The exact discrete
+//! propagator comes from Van Loan's block exponential
+//!
+//!   exp([[A, G, 0], [0, 0, I], [0, 0, 0]] h) = [[Φ, Γ₁, Γ₂], [0, I, hI], [0, 0, I]],
+//!   z_{k+1} = Φ z_k + Γ₁ g_k + Γ₂ ġ_k,   g = (w, 1), G = [B, F* − B w*],
+//!
+//! so a step costs one matrix–vector product. The nonlinear remainder is measured, not
+//! assumed small: every `check_interval` steps the true F is evaluated and compared
+//! with the affine model (the residual indicator); above `residual_tolerance` a
+//! warning is reported and the model is re-linearised at the current state, as it is
+//! when the configuration has moved more than `refresh_distance` from y*. Re-linearising
+//! at every step would make this the exponential Rosenbrock–Euler method.
+
+// Column-major matrix kernels read best with explicit row/column indices.
+#![allow(clippy::needless_range_loop)]
+
+use crate::error::{Error, Result};
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+/// The system seen by the linearised stepper.
+pub trait Plant {
+    /// Dimension of y.
+    fn state_dim(&self) -> usize;
+    /// Number of inputs w.
+    fn input_dim(&self) -> usize;
+    /// Number of outputs propagated by the linear output map.
+    fn output_dim(&self) -> usize;
+    /// Coordinates of y that measure the configuration (for `refresh_distance`).
+    fn configuration_dim(&self) -> usize;
+    /// dy = F(y, w).
+    fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()>;
+    /// o(y, w).
+    fn outputs(&mut self, y: &[f64], w: &[f64], out: &mut [f64]) -> Result<()>;
+    /// Finite-difference steps for each coordinate of y (central differences).
+    fn state_steps(&self) -> Vec<f64>;
+}
+
+/// Options of the linearised method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LinearizedOptions {
+    /// Re-linearise when a configuration coordinate has moved this far from y* (m, rad).
+    pub refresh_distance: f64,
+    /// The residual indicator's threshold: ‖F − F_affine‖ / ‖F_affine − F*‖ (∞-norms of
+    /// the acceleration part).
+    pub residual_tolerance: f64,
+    /// Steps between residual checks.
+    pub check_interval: u64,
+}
+
+impl Default for LinearizedOptions {
+    fn default() -> Self {
+        LinearizedOptions {
+            refresh_distance: 1e-4,
+            residual_tolerance: 1e-3,
+            check_interval: 50,
+        }
+    }
+}
+
+impl LinearizedOptions {
+    /// Checks the options.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.refresh_distance.is_finite() && self.refresh_distance > 0.0) {
+            return Err(Error::parameter(
+                "solver.refresh_distance",
+                self.refresh_distance,
+                "must be finite and > 0",
+            ));
+        }
+        if !(self.residual_tolerance.is_finite() && self.residual_tolerance > 0.0) {
+            return Err(Error::parameter(
+                "solver.residual_tolerance",
+                self.residual_tolerance,
+                "must be finite and > 0",
+            ));
+        }
+        if self.check_interval == 0 {
+            return Err(Error::parameter("solver.check_interval", 0, "must be >= 1"));
+        }
+        Ok(())
+    }
+}
+
+/// The affine model at (y*, w*).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Linearization {
+    /// y*.
+    pub y: Vec<f64>,
+    /// w*.
+    pub w: Vec<f64>,
+    /// F(y*, w*).
+    pub f: Vec<f64>,
+    /// A = ∂F/∂y (column-major, n × n).
+    pub a: Vec<f64>,
+    /// G = [B, F* − B w*] (n × (m + 1)).
+    pub g: Vec<f64>,
+    /// o(y*, w*).
+    pub o: Vec<f64>,
+    /// ∂o/∂y (column-major, n_o × n).
+    pub o_y: Vec<f64>,
+    /// ∂o/∂w (n_o × m).
+    pub o_w: Vec<f64>,
+}
+
+/// The exact discrete propagator for one step size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Propagator {
+    /// Step size h.
+    pub h: f64,
+    /// Φ = e^{Ah} (n × n).
+    pub phi: Vec<f64>,
+    /// Γ₁ (n × (m + 1)).
+    pub gamma1: Vec<f64>,
+    /// Γ₂ (n × (m + 1)).
+    pub gamma2: Vec<f64>,
+}
+
+/// Work counters and the indicator.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LinearizedStats {
+    /// Steps taken.
+    pub steps: u64,
+    /// Linearisations computed.
+    pub linearizations: u64,
+    /// Propagators computed.
+    pub propagators: u64,
+    /// Residual checks.
+    pub checks: u64,
+    /// Checks whose residual exceeded the tolerance.
+    pub warnings: u64,
+    /// Residual of the last check.
+    pub last_residual: f64,
+    /// Steps since the last check.
+    pub since_check: u64,
+}
+
+/// The linearised stepper: linearisation, propagator cache and counters (all serialisable
+/// for FMU states).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinearizedStepper {
+    /// Options.
+    pub options: LinearizedOptions,
+    /// The current affine model.
+    pub lin: Option<Linearization>,
+    /// Propagators for the last step sizes used (most recent first).
+    pub propagators: Vec<Propagator>,
+    /// Counters.
+    pub stats: LinearizedStats,
+}
+
+/// A message of the residual indicator for the caller to log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RangeWarning {
+    /// Residual found.
+    pub residual: f64,
+    /// Tolerance exceeded.
+    pub tolerance: f64,
+}
+
+impl std::fmt::Display for RangeWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "solver.method = linearized: nonlinear residual {:.3e} exceeds {:.1e}; the motion \
+             leaves the range of the linearisation (re-linearised; use solver.method = radau \
+             for large motions)",
+            self.residual, self.tolerance
+        )
+    }
+}
+
+const PROPAGATOR_CACHE: usize = 3;
+
+impl LinearizedStepper {
+    /// A stepper without a linearisation yet.
+    pub fn new(options: LinearizedOptions) -> Result<Self> {
+        options.validate()?;
+        Ok(LinearizedStepper {
+            options,
+            lin: None,
+            propagators: Vec::new(),
+            stats: LinearizedStats::default(),
+        })
+    }
+
+    /// Forgets the linearisation (the next step re-linearises).
+    pub fn reset(&mut self) {
+        self.lin = None;
+        self.propagators.clear();
+    }
+
+    /// Linearises the plant at (y, w) by central differences.
+    pub fn linearize(&mut self, plant: &mut impl Plant, y: &[f64], w: &[f64]) -> Result<()> {
+        let (n, m, no) = (plant.state_dim(), plant.input_dim(), plant.output_dim());
+        let mut f = vec![0.0; n];
+        plant.rhs(y, w, &mut f)?;
+        let mut o = vec![0.0; no];
+        plant.outputs(y, w, &mut o)?;
+        let steps = plant.state_steps();
+        let mut a = vec![0.0; n * n];
+        let mut o_y = vec![0.0; no * n];
+        let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
+        let (mut op, mut om) = (vec![0.0; no], vec![0.0; no]);
+        let mut yy = y.to_vec();
+        for k in 0..n {
+            let hk = steps[k];
+            yy[k] = y[k] + hk;
+            plant.rhs(&yy, w, &mut fp)?;
+            plant.outputs(&yy, w, &mut op)?;
+            yy[k] = y[k] - hk;
+            plant.rhs(&yy, w, &mut fm)?;
+            plant.outputs(&yy, w, &mut om)?;
+            yy[k] = y[k];
+            for r in 0..n {
+                a[r + n * k] = (fp[r] - fm[r]) / (2.0 * hk);
+            }
+            for r in 0..no {
+                o_y[r + no * k] = (op[r] - om[r]) / (2.0 * hk);
+            }
+        }
+        // Inputs enter F and o linearly: unit steps are exact up to round-off.
+        let mut g = vec![0.0; n * (m + 1)];
+        let mut o_w = vec![0.0; no * m];
+        let mut ww = w.to_vec();
+        for j in 0..m {
+            ww[j] = w[j] + 1.0;
+            plant.rhs(y, &ww, &mut fp)?;
+            plant.outputs(y, &ww, &mut op)?;
+            ww[j] = w[j] - 1.0;
+            plant.rhs(y, &ww, &mut fm)?;
+            plant.outputs(y, &ww, &mut om)?;
+            ww[j] = w[j];
+            for r in 0..n {
+                g[r + n * j] = (fp[r] - fm[r]) / 2.0;
+            }
+            for r in 0..no {
+                o_w[r + no * j] = (op[r] - om[r]) / 2.0;
+            }
+        }
+        // Constant column: F* − B w*.
+        for r in 0..n {
+            let bw: f64 = (0..m).map(|j| g[r + n * j] * w[j]).sum();
+            g[r + n * m] = f[r] - bw;
+        }
+        self.lin = Some(Linearization {
+            y: y.to_vec(),
+            w: w.to_vec(),
+            f,
+            a,
+            g,
+            o,
+            o_y,
+            o_w,
+        });
+        self.propagators.clear();
+        self.stats.linearizations += 1;
+        Ok(())
+    }
+
+    /// The propagator for step h (computed and cached if new).
+    fn propagator(&mut self, h: f64) -> Result<&Propagator> {
+        if let Some(i) = self.propagators.iter().position(|p| p.h == h) {
+            let p = self.propagators.remove(i);
+            self.propagators.insert(0, p);
+            return Ok(&self.propagators[0]);
+        }
+        let lin = self
+            .lin
+            .as_ref()
+            .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
+        let n = lin.y.len();
+        let mg = lin.g.len() / n;
+        let dim = n + 2 * mg;
+        let mut big = DMatrix::zeros(dim, dim);
+        for c in 0..n {
+            for r in 0..n {
+                big[(r, c)] = lin.a[r + n * c] * h;
+            }
+        }
+        for c in 0..mg {
+            for r in 0..n {
+                big[(r, n + c)] = lin.g[r + n * c] * h;
+            }
+            big[(n + c, n + mg + c)] = h;
+        }
+        if big.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integrator(
+                "linearized: non-finite linearisation".into(),
+            ));
+        }
+        let e = big.exp();
+        if e.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integrator(format!(
+                "linearized: matrix exponential failed for h = {h}"
+            )));
+        }
+        let block = |r0: usize, c0: usize, cols: usize| -> Vec<f64> {
+            let mut v = vec![0.0; n * cols];
+            for c in 0..cols {
+                for r in 0..n {
+                    v[r + n * c] = e[(r0 + r, c0 + c)];
+                }
+            }
+            v
+        };
+        let p = Propagator {
+            h,
+            phi: block(0, 0, n),
+            gamma1: block(0, n, mg),
+            gamma2: block(0, n + mg, mg),
+        };
+        self.propagators.insert(0, p);
+        self.propagators.truncate(PROPAGATOR_CACHE);
+        self.stats.propagators += 1;
+        Ok(&self.propagators[0])
+    }
+
+    /// Advances y by h with inputs w and input derivatives w_dot (held over the step).
+    /// Returns a warning when the residual indicator fired during this step.
+    pub fn step(
+        &mut self,
+        plant: &mut impl Plant,
+        y: &mut [f64],
+        w: &[f64],
+        w_dot: &[f64],
+        h: f64,
+    ) -> Result<Option<RangeWarning>> {
+        let cdim = plant.configuration_dim();
+        let needs = match &self.lin {
+            None => true,
+            Some(l) => y[..cdim]
+                .iter()
+                .zip(&l.y[..cdim])
+                .any(|(a, b)| (a - b).abs() > self.options.refresh_distance),
+        };
+        if needs {
+            self.linearize(plant, y, w)?;
+        }
+        let n = y.len();
+        let m = w.len();
+        let y_star = self.lin.as_ref().map(|l| l.y.clone()).unwrap_or_default();
+        let p = self.propagator(h)?;
+        let mut z: Vec<f64> = y.iter().zip(&y_star).map(|(a, b)| a - b).collect();
+        let mut next = vec![0.0; n];
+        for c in 0..n {
+            let zc = z[c];
+            if zc != 0.0 {
+                for r in 0..n {
+                    next[r] += p.phi[r + n * c] * zc;
+                }
+            }
+        }
+        for j in 0..=m {
+            let (gj, gdj) = if j < m { (w[j], w_dot[j]) } else { (1.0, 0.0) };
+            for r in 0..n {
+                next[r] += p.gamma1[r + n * j] * gj + p.gamma2[r + n * j] * gdj;
+            }
+        }
+        z.copy_from_slice(&next);
+        for (yi, (zi, ys)) in y.iter_mut().zip(z.iter().zip(&y_star)) {
+            *yi = ys + zi;
+        }
+        if y.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Integrator("linearized: non-finite state".into()));
+        }
+        self.stats.steps += 1;
+        self.stats.since_check += 1;
+        if self.stats.since_check >= self.options.check_interval {
+            self.stats.since_check = 0;
+            let w_end: Vec<f64> = w.iter().zip(w_dot).map(|(a, d)| a + d * h).collect();
+            let residual = self.residual(plant, y, &w_end)?;
+            self.stats.checks += 1;
+            self.stats.last_residual = residual;
+            if residual > self.options.residual_tolerance {
+                self.stats.warnings += 1;
+                self.linearize(plant, y, &w_end)?;
+                return Ok(Some(RangeWarning {
+                    residual,
+                    tolerance: self.options.residual_tolerance,
+                }));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The residual indicator at (y, w): ‖F − F_affine‖∞ / ‖F_affine − F*‖∞ over the
+    /// second half of F (the accelerations), 0 when the state is y* itself.
+    pub fn residual(&self, plant: &mut impl Plant, y: &[f64], w: &[f64]) -> Result<f64> {
+        let lin = self
+            .lin
+            .as_ref()
+            .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
+        let n = y.len();
+        let m = w.len();
+        let mut f = vec![0.0; n];
+        plant.rhs(y, w, &mut f)?;
+        let mut worst: f64 = 0.0;
+        let mut scale: f64 = 0.0;
+        for r in n / 2..n {
+            let mut fa = 0.0;
+            for c in 0..n {
+                fa += lin.a[r + n * c] * (y[c] - lin.y[c]);
+            }
+            for j in 0..m {
+                fa += lin.g[r + n * j] * (w[j] - lin.w[j]);
+            }
+            worst = worst.max((f[r] - lin.f[r] - fa).abs());
+            scale = scale.max(fa.abs());
+        }
+        Ok(if scale > 0.0 { worst / scale } else { 0.0 })
+    }
+
+    /// Outputs of the affine model at (y, w): o* + ∂o/∂y (y − y*) + ∂o/∂w (w − w*).
+    pub fn outputs(&self, y: &[f64], w: &[f64], out: &mut [f64]) -> Result<()> {
+        let lin = self
+            .lin
+            .as_ref()
+            .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
+        let (n, no) = (y.len(), out.len());
+        out.copy_from_slice(&lin.o);
+        for c in 0..n {
+            let d = y[c] - lin.y[c];
+            if d != 0.0 {
+                for r in 0..no {
+                    out[r] += lin.o_y[r + no * c] * d;
+                }
+            }
+        }
+        for (j, wj) in w.iter().enumerate() {
+            let d = wj - lin.w[j];
+            if d != 0.0 {
+                for r in 0..no {
+                    out[r] += lin.o_w[r + no * j] * d;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A = ∂F/∂y of the current linearisation as a matrix (for tests and diagnostics).
+    pub fn jacobian(&self) -> Option<DMatrix<f64>> {
+        self.lin.as_ref().map(|l| {
+            let n = l.y.len();
+            DMatrix::from_column_slice(n, n, &l.a)
+        })
+    }
+}
+
+/// Canonical test plants beside the method.
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A damped oscillator x'' + 2ζω x' + ω² x = w (linear: the method is exact).
+    struct Oscillator {
+        omega: f64,
+        zeta: f64,
+    }
+
+    impl Plant for Oscillator {
+        fn state_dim(&self) -> usize {
+            2
+        }
+        fn input_dim(&self) -> usize {
+            1
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn configuration_dim(&self) -> usize {
+            1
+        }
+        fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = y[1];
+            dy[1] = w[0] - 2.0 * self.zeta * self.omega * y[1] - self.omega * self.omega * y[0];
+            Ok(())
+        }
+        fn outputs(&mut self, y: &[f64], _w: &[f64], out: &mut [f64]) -> Result<()> {
+            out[0] = 3.0 * y[0];
+            Ok(())
+        }
+        fn state_steps(&self) -> Vec<f64> {
+            vec![1e-4, 1e-2]
+        }
+    }
+
+    /// A pendulum θ'' = −(g/l) sin θ + w (nonlinear).
+    struct Pendulum;
+
+    impl Plant for Pendulum {
+        fn state_dim(&self) -> usize {
+            2
+        }
+        fn input_dim(&self) -> usize {
+            1
+        }
+        fn output_dim(&self) -> usize {
+            1
+        }
+        fn configuration_dim(&self) -> usize {
+            1
+        }
+        fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
+            dy[0] = y[1];
+            dy[1] = -9.81 * y[0].sin() + w[0];
+            Ok(())
+        }
+        fn outputs(&mut self, y: &[f64], _w: &[f64], out: &mut [f64]) -> Result<()> {
+            out[0] = y[0];
+            Ok(())
+        }
+        fn state_steps(&self) -> Vec<f64> {
+            vec![1e-5, 1e-5]
+        }
+    }
+
+    #[test]
+    fn exact_for_a_linear_oscillator_with_ramped_input() {
+        let (omega, zeta) = (2.0 * std::f64::consts::PI * 50.0, 0.02);
+        let mut plant = Oscillator { omega, zeta };
+        let opts = LinearizedOptions {
+            refresh_distance: 1.0,
+            ..Default::default()
+        };
+        let mut s = LinearizedStepper::new(opts).unwrap();
+        let mut y = vec![1e-3, 0.0];
+        let h = 1e-3;
+        let slope = 40.0;
+        for k in 0..400 {
+            let t = k as f64 * h;
+            s.step(&mut plant, &mut y, &[slope * t], &[slope], h)
+                .unwrap();
+        }
+        // Exact: particular solution of the ramp w = s t is x_p = (s t − 2ζω s/ω²... )/ω².
+        let t = 400.0 * h;
+        let w2 = omega * omega;
+        let xp = |t: f64| slope * t / w2 - 2.0 * zeta * omega * slope / (w2 * w2);
+        let vp = slope / w2;
+        // Homogeneous part from x(0) − x_p(0), v(0) − v_p(0).
+        let wd = omega * (1.0 - zeta * zeta).sqrt();
+        let (x0, v0) = (1e-3 - xp(0.0), -vp);
+        let decay = (-zeta * omega * t).exp();
+        let xh = decay * (x0 * (wd * t).cos() + (v0 + zeta * omega * x0) / wd * (wd * t).sin());
+        let exact = xp(t) + xh;
+        assert!((y[0] - exact).abs() < 1e-12, "{} vs {exact}", y[0]);
+        assert_eq!(s.stats.linearizations, 1);
+        assert_eq!(s.stats.propagators, 1);
+        let mut o = [0.0];
+        s.outputs(&y, &[slope * t], &mut o).unwrap();
+        assert!((o[0] - 3.0 * y[0]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn small_pendulum_swings_are_accurate_and_large_ones_fire_the_indicator() {
+        let h = 1e-3;
+        // Small swing: period close to 2π √(l/g); linear model accurate to the amplitude².
+        let mut s = LinearizedStepper::new(LinearizedOptions {
+            refresh_distance: 1.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut y = vec![1e-3, 0.0];
+        for _ in 0..2000 {
+            assert!(
+                s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h)
+                    .unwrap()
+                    .is_none()
+            );
+        }
+        let exact_small = 1e-3 * (9.81f64.sqrt() * 2.0).cos();
+        assert!(
+            (y[0] - exact_small).abs() < 1e-8,
+            "{} vs {exact_small}",
+            y[0]
+        );
+        // Large swing: the indicator fires and the model is re-linearised.
+        let mut s = LinearizedStepper::new(LinearizedOptions {
+            refresh_distance: 10.0,
+            check_interval: 10,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut y = vec![1.0, 0.0];
+        let mut fired = 0;
+        for _ in 0..500 {
+            if s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h)
+                .unwrap()
+                .is_some()
+            {
+                fired += 1;
+            }
+        }
+        assert!(fired > 0 && s.stats.linearizations > 1, "{:?}", s.stats);
+        let msg = RangeWarning {
+            residual: 0.1,
+            tolerance: 1e-3,
+        }
+        .to_string();
+        assert!(msg.contains("radau"));
+    }
+
+    #[test]
+    fn refresh_distance_bounds_the_error_of_a_large_motion() {
+        // With frequent re-linearisation the method tracks the nonlinear pendulum.
+        let h = 1e-3;
+        let mut s = LinearizedStepper::new(LinearizedOptions {
+            refresh_distance: 1e-3,
+            ..Default::default()
+        })
+        .unwrap();
+        let mut y = vec![1.0, 0.0];
+        for _ in 0..1000 {
+            s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h).unwrap();
+        }
+        // Reference by RK4 with a small step.
+        let (mut th, mut om) = (1.0f64, 0.0f64);
+        let dt = 1e-5;
+        let f = |th: f64| -9.81 * th.sin();
+        for _ in 0..100_000 {
+            let k1 = (om, f(th));
+            let k2 = (om + 0.5 * dt * k1.1, f(th + 0.5 * dt * k1.0));
+            let k3 = (om + 0.5 * dt * k2.1, f(th + 0.5 * dt * k2.0));
+            let k4 = (om + dt * k3.1, f(th + dt * k3.0));
+            th += dt / 6.0 * (k1.0 + 2.0 * k2.0 + 2.0 * k3.0 + k4.0);
+            om += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
+        }
+        assert!((y[0] - th).abs() < 2e-3, "{} vs {th}", y[0]);
+    }
+
+    #[test]
+    fn options_are_validated() {
+        assert!(
+            LinearizedStepper::new(LinearizedOptions {
+                refresh_distance: 0.0,
+                ..Default::default()
+            })
+            .is_err()
+        );
+        assert!(
+            LinearizedStepper::new(LinearizedOptions {
+                residual_tolerance: f64::NAN,
+                ..Default::default()
+            })
+            .is_err()
+        );
+        assert!(
+            LinearizedStepper::new(LinearizedOptions {
+                check_interval: 0,
+                ..Default::default()
+            })
+            .is_err()
+        );
+    }
+}
