@@ -6,10 +6,10 @@ use crate::dynamics::{MachineModel, MachineParameters, ShapeChoice, TipInertia};
 use crate::error::{Error, Result};
 use crate::link::shape::Family;
 use crate::link::shape_set::ShapeSet;
-use crate::simulation::SolverOptions;
 use crate::simulation::cases::PaperCase;
 use crate::simulation::experiment::{ImpulseExperiment, run};
 use crate::simulation::report::{SimulationCase, write_report};
+use crate::simulation::{SolverMethod, SolverOptions};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -138,6 +138,19 @@ fn solver_options(args: &mut Args) -> Result<SolverOptions> {
     }
     if let Some(v) = args.take_f64("--max-step")? {
         s.max_step = v;
+    }
+    if let Some(m) = args.take::<String>("--method")? {
+        s.method = match m.as_str() {
+            "radau" => SolverMethod::Radau,
+            "linearized" => SolverMethod::Linearized,
+            other => {
+                return Err(Error::parameter(
+                    "--method",
+                    format!("'{other}'"),
+                    "expected radau or linearized",
+                ));
+            }
+        };
     }
     Ok(s)
 }

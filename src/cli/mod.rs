@@ -2,6 +2,7 @@
 
 pub mod args;
 mod bench;
+mod bench_linearized;
 mod fe;
 mod link;
 mod machine;
@@ -33,7 +34,8 @@ commands:
       equilibrium), actuators locked and with the servo, with each mode's kind.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
-           [--rtol X] [--atol X] [--max-step S] [--stop S] [--step S] [--pulse-width S]
+           [--method radau|linearized] [--rtol X] [--atol X] [--max-step S]
+           [--stop S] [--step S] [--pulse-width S]
            --out DIR
       the paper's experiment: impulse (1, 1, 10) N at the tooltip at t = 0.01 s
       (rectangular, 0.1 ms), outputs every 1e-5 s to 0.05 s: DIR/case1.csv
@@ -63,6 +65,11 @@ commands:
       DIR/shape_study.csv, DIR/shape_study_out_of_plane.png, DIR/shape_study_in_plane.png,
       DIR/table2.md (our Table 2 beside the paper's). Defaults: r = 1/300 .. 50,
       61 points, E = 200 GPa (the paper's study), 16 elements per link.
+  bench-linearized [--quick] [--milling-duration S] [--reference-duration-p6 S]
+      radau and linearized side by side: the paper's experiment (h = 1e-4, 1e-5) and a
+      milling-like load (F_tool at 400 Hz tooth passing, 1 s; p = 6: 0.1 s) at p = 2
+      and 6, real-time factors and errors against Radau at rtol 1e-10; and the range
+      of the linearized method (slider force against error and indicator).
   help
       this text.
 
@@ -90,6 +97,9 @@ pub fn run(argv: &[String]) -> Result<String> {
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         "bench" => bench::bench_cmd(Args::parse(rest, &["--quick"])?),
+        "bench-linearized" => {
+            bench_linearized::bench_linearized_cmd(Args::parse(rest, &["--quick"])?)
+        }
         "cross-check" => machine::cross_check_cmd(Args::parse(rest, &machine_flags)?),
         "fe-modes" => fe::fe_modes_cmd(Args::parse(rest, &flags)?),
         "fe-convergence" => fe::fe_convergence_cmd(Args::parse(rest, &flags)?),

@@ -34,6 +34,24 @@ pub struct Loads {
 }
 
 impl Loads {
+    /// The nine inputs in FMU order: F_theta[1..3], F_d[1..3], F_tool[1..3].
+    pub fn to_array(&self) -> [f64; 9] {
+        let mut a = [0.0; 9];
+        a[..3].copy_from_slice(&self.f_theta);
+        a[3..6].copy_from_slice(&self.f_d);
+        a[6..].copy_from_slice(&self.f_tool);
+        a
+    }
+
+    /// From the nine inputs in FMU order.
+    pub fn from_array(a: &[f64]) -> Self {
+        Loads {
+            f_theta: [a[0], a[1], a[2]],
+            f_d: [a[3], a[4], a[5]],
+            f_tool: [a[6], a[7], a[8]],
+        }
+    }
+
     /// Checks that every load is finite; names the FMU input otherwise.
     pub fn validate(&self) -> Result<()> {
         for (name, v) in [

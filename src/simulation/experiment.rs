@@ -101,6 +101,10 @@ pub struct ExperimentResult {
     pub outputs: Vec<Outputs>,
     /// Integrator work.
     pub stats: StepStats,
+    /// Work and indicator of the linearized method (None for radau).
+    pub linearized: Option<crate::simulation::linearized::LinearizedStats>,
+    /// Warnings of the linearized method's residual indicator.
+    pub warnings: Vec<String>,
 }
 
 /// Runs the experiment on a model.
@@ -112,6 +116,7 @@ pub fn run(
     exp.validate()?;
     let mut sim = Simulator::new(model, solver, 0.0)?;
     let points = exp.points();
+    let mut warnings = Vec::new();
     let mut time = Vec::with_capacity(points.len());
     let mut outputs = Vec::with_capacity(points.len());
     for (k, &t) in points.iter().enumerate() {
@@ -123,11 +128,14 @@ pub fn run(
         outputs.push(sim.outputs()?);
         if let Some(&next) = points.get(k + 1) {
             sim.step(t, next - t)?;
+            warnings.extend(sim.take_warnings());
         }
     }
     Ok(ExperimentResult {
         time,
         outputs,
         stats: sim.stats(),
+        linearized: sim.linearized_stats(),
+        warnings,
     })
 }

@@ -41,6 +41,11 @@ pub trait Plant {
     fn outputs(&mut self, y: &[f64], w: &[f64], out: &mut [f64]) -> Result<()>;
     /// Finite-difference steps for each coordinate of y (central differences).
     fn state_steps(&self) -> Vec<f64>;
+    /// F(y, w) and o(y, w) together (plants that share work between them override).
+    fn rhs_outputs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64], out: &mut [f64]) -> Result<()> {
+        self.rhs(y, w, dy)?;
+        self.outputs(y, w, out)
+    }
 }
 
 /// Options of the linearised method.
@@ -48,9 +53,13 @@ pub trait Plant {
 pub struct LinearizedOptions {
     /// Re-linearise when a configuration coordinate has moved this far from y* (m, rad).
     pub refresh_distance: f64,
-    /// The residual indicator's threshold: ‖F − F_affine‖ / ‖F_affine − F*‖ (∞-norms of
-    /// the acceleration part).
+    /// The residual indicator's threshold: ‖F − F_affine‖ / (‖F_affine − F*‖ + floor)
+    /// (∞-norms of the acceleration part).
     pub residual_tolerance: f64,
+    /// Absolute floor of the indicator's scale (units of the accelerations; for the
+    /// machine m/s² and rad/s²: 1 nm of vibration at 100 Hz is 4e-4 m/s²), so that a
+    /// state at rest at y* does not divide round-off by zero.
+    pub residual_floor: f64,
     /// Steps between residual checks.
     pub check_interval: u64,
 }
@@ -60,6 +69,7 @@ impl Default for LinearizedOptions {
         LinearizedOptions {
             refresh_distance: 1e-4,
             residual_tolerance: 1e-3,
+            residual_floor: 1e-4,
             check_interval: 50,
         }
     }
@@ -79,6 +89,13 @@ impl LinearizedOptions {
             return Err(Error::parameter(
                 "solver.residual_tolerance",
                 self.residual_tolerance,
+                "must be finite and > 0",
+            ));
+        }
+        if !(self.residual_floor.is_finite() && self.residual_floor > 0.0) {
+            return Err(Error::parameter(
+                "solver.residual_floor",
+                self.residual_floor,
                 "must be finite and > 0",
             ));
         }
@@ -179,6 +196,9 @@ impl std::fmt::Display for RangeWarning {
 
 const PROPAGATOR_CACHE: usize = 3;
 
+/// Relative tolerance under which two step sizes share a propagator.
+const STEP_MATCH: f64 = 1e-10;
+
 impl LinearizedStepper {
     /// A stepper without a linearisation yet.
     pub fn new(options: LinearizedOptions) -> Result<Self> {
@@ -201,9 +221,8 @@ impl LinearizedStepper {
     pub fn linearize(&mut self, plant: &mut impl Plant, y: &[f64], w: &[f64]) -> Result<()> {
         let (n, m, no) = (plant.state_dim(), plant.input_dim(), plant.output_dim());
         let mut f = vec![0.0; n];
-        plant.rhs(y, w, &mut f)?;
         let mut o = vec![0.0; no];
-        plant.outputs(y, w, &mut o)?;
+        plant.rhs_outputs(y, w, &mut f, &mut o)?;
         let steps = plant.state_steps();
         let mut a = vec![0.0; n * n];
         let mut o_y = vec![0.0; no * n];
@@ -213,11 +232,9 @@ impl LinearizedStepper {
         for k in 0..n {
             let hk = steps[k];
             yy[k] = y[k] + hk;
-            plant.rhs(&yy, w, &mut fp)?;
-            plant.outputs(&yy, w, &mut op)?;
+            plant.rhs_outputs(&yy, w, &mut fp, &mut op)?;
             yy[k] = y[k] - hk;
-            plant.rhs(&yy, w, &mut fm)?;
-            plant.outputs(&yy, w, &mut om)?;
+            plant.rhs_outputs(&yy, w, &mut fm, &mut om)?;
             yy[k] = y[k];
             for r in 0..n {
                 a[r + n * k] = (fp[r] - fm[r]) / (2.0 * hk);
@@ -226,23 +243,19 @@ impl LinearizedStepper {
                 o_y[r + no * k] = (op[r] - om[r]) / (2.0 * hk);
             }
         }
-        // Inputs enter F and o linearly: unit steps are exact up to round-off.
+        // Inputs enter F and o linearly: a unit forward step is exact up to round-off.
         let mut g = vec![0.0; n * (m + 1)];
         let mut o_w = vec![0.0; no * m];
         let mut ww = w.to_vec();
         for j in 0..m {
             ww[j] = w[j] + 1.0;
-            plant.rhs(y, &ww, &mut fp)?;
-            plant.outputs(y, &ww, &mut op)?;
-            ww[j] = w[j] - 1.0;
-            plant.rhs(y, &ww, &mut fm)?;
-            plant.outputs(y, &ww, &mut om)?;
+            plant.rhs_outputs(y, &ww, &mut fp, &mut op)?;
             ww[j] = w[j];
             for r in 0..n {
-                g[r + n * j] = (fp[r] - fm[r]) / 2.0;
+                g[r + n * j] = fp[r] - f[r];
             }
             for r in 0..no {
-                o_w[r + no * j] = (op[r] - om[r]) / 2.0;
+                o_w[r + no * j] = op[r] - o[r];
             }
         }
         // Constant column: F* − B w*.
@@ -265,9 +278,16 @@ impl LinearizedStepper {
         Ok(())
     }
 
-    /// The propagator for step h (computed and cached if new).
+    /// The propagator for step h (computed and cached if new). Step sizes within
+    /// [`STEP_MATCH`] relative are the same step: communication points t_k = k·Δt give
+    /// differences t_{k+1} − t_k that vary in their last bits (≈ 1e-12 relative), and the
+    /// resulting time error (< 1e-10 h per step) is far below any tolerance here.
     fn propagator(&mut self, h: f64) -> Result<&Propagator> {
-        if let Some(i) = self.propagators.iter().position(|p| p.h == h) {
+        if let Some(i) = self
+            .propagators
+            .iter()
+            .position(|p| (p.h - h).abs() <= STEP_MATCH * h)
+        {
             let p = self.propagators.remove(i);
             self.propagators.insert(0, p);
             return Ok(&self.propagators[0]);
@@ -391,8 +411,8 @@ impl LinearizedStepper {
         Ok(None)
     }
 
-    /// The residual indicator at (y, w): ‖F − F_affine‖∞ / ‖F_affine − F*‖∞ over the
-    /// second half of F (the accelerations), 0 when the state is y* itself.
+    /// The residual indicator at (y, w): ‖F − F_affine‖∞ / (‖F_affine − F*‖∞ + floor)
+    /// over the second half of F (the accelerations).
     pub fn residual(&self, plant: &mut impl Plant, y: &[f64], w: &[f64]) -> Result<f64> {
         let lin = self
             .lin
@@ -415,7 +435,7 @@ impl LinearizedStepper {
             worst = worst.max((f[r] - lin.f[r] - fa).abs());
             scale = scale.max(fa.abs());
         }
-        Ok(if scale > 0.0 { worst / scale } else { 0.0 })
+        Ok(worst / (scale + self.options.residual_floor))
     }
 
     /// Outputs of the affine model at (y, w): o* + ∂o/∂y (y − y*) + ∂o/∂w (w − w*).

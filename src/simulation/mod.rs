@@ -4,6 +4,7 @@
 pub mod cases;
 pub mod experiment;
 pub mod linearized;
+pub mod machine_plant;
 pub mod ode;
 pub mod outputs;
 pub mod report;

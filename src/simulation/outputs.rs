@@ -40,11 +40,58 @@ pub struct Outputs {
     pub energy_total: f64,
 }
 
+/// Number of outputs besides the three energies (the linear output map of the
+/// linearized method).
+pub const KINEMATIC_OUTPUTS: usize = 33;
+
 fn arr(v: Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }
 
 impl Outputs {
+    /// The kinematic outputs (all but the energies) as a vector, in declaration order.
+    pub fn kinematic_vec(&self) -> [f64; KINEMATIC_OUTPUTS] {
+        let mut v = [0.0; KINEMATIC_OUTPUTS];
+        let groups = [
+            self.tool_r,
+            self.tool_dr,
+            self.tool_v,
+            self.tool_a,
+            self.theta,
+            self.d,
+            self.theta_dot,
+            self.d_dot,
+            self.phi,
+            self.platform_r,
+            self.platform_angles,
+        ];
+        for (g, vals) in groups.iter().enumerate() {
+            v[3 * g..3 * g + 3].copy_from_slice(vals);
+        }
+        v
+    }
+
+    /// Outputs from the kinematic vector and the three energies (kinetic, potential).
+    pub fn from_kinematic_vec(v: &[f64], kinetic: f64, potential: f64) -> Outputs {
+        let g = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+        Outputs {
+            tool_r: g(0),
+            tool_dr: g(1),
+            tool_v: g(2),
+            tool_a: g(3),
+            theta: g(4),
+            d: g(5),
+            theta_dot: g(6),
+            d_dot: g(7),
+            phi: g(8),
+            platform_r: g(9),
+            platform_angles: g(10),
+            energy_kinetic: kinetic,
+            energy_potential: potential,
+            energy_total: kinetic + potential,
+        }
+    }
+
     /// Outputs at (q, u) with the solved dependent state of the flexible and the rigid
     /// mechanism, and the dependent rates/accelerations and M_s (in `ws`) of the
     /// evaluation of the accelerations at this state.

@@ -119,6 +119,17 @@ pub fn write_report(
                 .push(Series::new(case.label.clone(), pts, style));
         }
         let pp = peak_to_peak(res, exp.start);
+        if let Some(l) = &res.linearized {
+            let _ = writeln!(
+                summary,
+                "  linearized: {} steps, {} linearisations, {} propagators, {} residual checks \
+                 ({} above tolerance), last residual {:.2e}",
+                l.steps, l.linearizations, l.propagators, l.checks, l.warnings, l.last_residual
+            );
+            for w in res.warnings.iter().take(3) {
+                let _ = writeln!(summary, "  warning: {w}");
+            }
+        }
         let simulated = res.time.last().copied().unwrap_or(0.0);
         let _ = writeln!(
             summary,

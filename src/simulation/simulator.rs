@@ -7,7 +7,10 @@
 //! the actuated coordinates from q0 makes the relative tolerance act on the motion,
 //! not on the 0.16 m slider heights.
 
+use super::linearized::{LinearizedOptions, LinearizedStepper};
+use super::machine_plant::{EnergyModel, MachinePlant};
 use super::ode::MachineOde;
+use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
@@ -41,6 +44,8 @@ pub struct SolverOptions {
     pub atol: f64,
     /// Largest internal step (s) (`solver.max_step`).
     pub max_step: f64,
+    /// Options of the linearized method.
+    pub linearized: LinearizedOptions,
 }
 
 impl Default for SolverOptions {
@@ -50,6 +55,7 @@ impl Default for SolverOptions {
             rtol: 1e-6,
             atol: 1e-10,
             max_step: 1e-3,
+            linearized: LinearizedOptions::default(),
         }
     }
 }
@@ -141,6 +147,19 @@ pub struct Snapshot {
     pub inputs: [f64; 9],
     /// Integrator memory.
     pub integrator: RadauMemory,
+    /// State of the linearized method (None for radau).
+    pub linearized: Option<LinearState>,
+}
+
+/// The linearized method's stepper and the energy model of its linearisation point.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LinearState {
+    /// Linearisation, propagators and counters.
+    pub stepper: LinearizedStepper,
+    /// Quadratic energies about the linearisation point.
+    pub energy: EnergyModel,
+    /// The stepper's linearisation count the energy model belongs to.
+    pub energy_of: u64,
 }
 
 /// A machine that steps in time.
@@ -152,19 +171,14 @@ pub struct Simulator {
     state: MachineState,
     inputs: InputSignal,
     options: SolverOptions,
+    linear: Option<LinearState>,
+    warnings: Vec<String>,
 }
 
 impl Simulator {
     /// A simulator at t = `t0`, at q0 with the links undeformed or at their static
     /// deflection (`params.static_equilibrium`), at rest.
     pub fn new(model: MachineModel, options: SolverOptions, t0: f64) -> Result<Self> {
-        if options.method == SolverMethod::Linearized {
-            return Err(Error::parameter(
-                "solver.method",
-                "linearized",
-                "is not available yet; use radau",
-            ));
-        }
         let n = model.dofs();
         let qf = if model.params.static_equilibrium {
             static_deflection(&model)?
@@ -193,7 +207,65 @@ impl Simulator {
                 ..InputSignal::default()
             },
             options,
+            linear: None,
+            warnings: Vec::new(),
         })
+        .and_then(|mut sim| {
+            if options.method == SolverMethod::Linearized {
+                options.linearized.validate()?;
+                sim.linear = Some(sim.linearize()?);
+            }
+            Ok(sim)
+        })
+    }
+
+    /// A fresh linearisation at the current state and inputs.
+    fn linearize(&mut self) -> Result<LinearState> {
+        let mut stepper = LinearizedStepper::new(self.options.linearized)?;
+        let mut dep = unpack(&self.state.dep);
+        let mut rigid = unpack(&self.state.rigid_dep);
+        let mut plant = MachinePlant {
+            model: &self.model,
+            ws: &mut self.ws,
+            dep: &mut dep,
+            rigid: &mut rigid,
+        };
+        stepper.linearize(&mut plant, &self.state.y, &self.inputs.value.to_array())?;
+        let energy = self.energy_model(&stepper)?;
+        Ok(LinearState {
+            energy_of: stepper.stats.linearizations,
+            energy,
+            stepper,
+        })
+    }
+
+    /// The energy model of a stepper's linearisation point.
+    fn energy_model(&self, stepper: &LinearizedStepper) -> Result<EnergyModel> {
+        let lin = stepper
+            .lin
+            .as_ref()
+            .ok_or_else(|| Error::Integrator("linearized: no linearisation".into()))?;
+        let n = self.model.dofs();
+        let mut q = lin.y[..n].to_vec();
+        for (qk, q0) in q.iter_mut().zip(&self.model.params.q0) {
+            *qk += q0;
+        }
+        // ∂u̇/∂q: rows n..2n, columns 0..n of ∂F/∂y (2n × 2n, column-major).
+        let accel_q: Vec<f64> = (0..n)
+            .flat_map(|c| (0..n).map(move |r| (r, c)))
+            .map(|(r, c)| lin.a[(n + r) + 2 * n * c])
+            .collect();
+        EnergyModel::at(&self.model, &q, &accel_q)
+    }
+
+    /// Warnings of the linearized method's residual indicator since the last call.
+    pub fn take_warnings(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.warnings)
+    }
+
+    /// Counters of the linearized method (None for radau).
+    pub fn linearized_stats(&self) -> Option<super::linearized::LinearizedStats> {
+        self.linear.as_ref().map(|l| l.stepper.stats)
     }
 
     /// The model.
@@ -261,6 +333,9 @@ impl Simulator {
         }
         self.state.t = t_comm;
         self.inputs.t_ref = t_comm;
+        if self.linear.is_some() {
+            return self.step_linearized(t_comm, h);
+        }
         let before = (self.state.clone(), self.integrator.memory());
         let t_end = t_comm + h;
         let mut dep = unpack(&self.state.dep);
@@ -285,6 +360,62 @@ impl Simulator {
                 Err(e)
             }
         }
+    }
+
+    /// One step of the linearized method. On failure the machine state is unchanged;
+    /// the stepper may keep a linearisation it made during the attempt (any
+    /// linearisation is valid at any state, it only sets the accuracy).
+    fn step_linearized(&mut self, t_comm: f64, h: f64) -> Result<StepStats> {
+        let before = self.state.clone();
+        let result = self.linear_step(h);
+        match result {
+            Ok(()) => {
+                let t_end = t_comm + h;
+                self.state.t = t_end;
+                self.inputs.value = self.inputs.at(t_end);
+                self.inputs.derivative = Loads::default();
+                self.inputs.t_ref = t_end;
+                Ok(StepStats {
+                    steps: 1,
+                    accepted: 1,
+                    ..StepStats::default()
+                })
+            }
+            Err(e) => {
+                self.state = before;
+                Err(e)
+            }
+        }
+    }
+
+    fn linear_step(&mut self, h: f64) -> Result<()> {
+        let lin = self.linear.as_mut().expect("linearized method");
+        let mut dep = unpack(&self.state.dep);
+        let mut rigid = unpack(&self.state.rigid_dep);
+        let mut plant = MachinePlant {
+            model: &self.model,
+            ws: &mut self.ws,
+            dep: &mut dep,
+            rigid: &mut rigid,
+        };
+        let w = self.inputs.value.to_array();
+        let wd = self.inputs.derivative.to_array();
+        if let Some(warning) = lin
+            .stepper
+            .step(&mut plant, &mut self.state.y, &w, &wd, h)?
+        {
+            self.warnings.push(warning.to_string());
+        }
+        self.state.dep = pack(&dep);
+        self.state.rigid_dep = pack(&rigid);
+        if lin.energy_of != lin.stepper.stats.linearizations {
+            let count = lin.stepper.stats.linearizations;
+            let energy = self.energy_model(&self.linear.as_ref().expect("linear").stepper)?;
+            let lin = self.linear.as_mut().expect("linear");
+            lin.energy = energy;
+            lin.energy_of = count;
+        }
+        Ok(())
     }
 
     /// Sets the independent coordinates q and speeds u (solving the kinematics and
@@ -314,6 +445,9 @@ impl Simulator {
         self.state.dep = pack(&dep);
         self.state.rigid_dep = pack(&rigid);
         self.integrator.reset();
+        if self.linear.is_some() {
+            self.linear = Some(self.linearize()?);
+        }
         Ok(())
     }
 
@@ -332,9 +466,17 @@ impl Simulator {
         (q, self.state.y[n..].to_vec())
     }
 
-    /// All outputs of FMU.md at the current time.
+    /// All outputs of FMU.md at the current time (with the linearized method: its
+    /// affine output map and quadratic energies).
     pub fn outputs(&mut self) -> Result<Outputs> {
         let (q, u) = self.coordinates();
+        if let Some(lin) = &self.linear {
+            let mut v = [0.0; KINEMATIC_OUTPUTS];
+            let w = self.inputs.at(self.state.t).to_array();
+            lin.stepper.outputs(&self.state.y, &w, &mut v)?;
+            let (ke, pe) = lin.energy.energies(&q, &u);
+            return Ok(Outputs::from_kinematic_vec(&v, ke, pe));
+        }
         let n = self.model.dofs();
         let mut dep = unpack(&self.state.dep);
         let mut u_dot = vec![0.0; n];
@@ -360,6 +502,7 @@ impl Simulator {
             state: self.state.clone(),
             inputs,
             integrator: self.integrator.memory(),
+            linearized: self.linear.clone(),
         }
     }
 
@@ -372,7 +515,15 @@ impl Simulator {
                 format!("does not match this instance ({})", self.state.y.len()),
             ));
         }
+        if s.linearized.is_some() != self.linear.is_some() {
+            return Err(Error::parameter(
+                "FMU state",
+                "(other solver.method)",
+                "was saved by an instance with another solver.method",
+            ));
+        }
         self.integrator.restore(&s.integrator)?;
+        self.linear = s.linearized.clone();
         self.state = s.state.clone();
         let i = &s.inputs;
         self.inputs = InputSignal {

@@ -1,0 +1,164 @@
+//! The machine as a [`Plant`] of the linearized method: F(y, w) and the kinematic
+//! outputs at any state and input, and the quadratic energy model at a linearisation
+//! point (a linear map would leave the kinetic energy at zero).
+
+use super::linearized::Plant;
+use super::outputs::{KINEMATIC_OUTPUTS, Outputs};
+use crate::dynamics::model::{Loads, MachineModel, Workspace};
+use crate::error::Result;
+use crate::mechanism::{ACTUATED, DependentState};
+use serde::{Deserialize, Serialize};
+
+/// Finite-difference steps of the linearisation: configuration (m, rad), speeds.
+const CONFIGURATION_STEP: f64 = 1e-7;
+const SPEED_STEP: f64 = 1e-5;
+
+/// The machine ODE with its warm starts, for the linearized method.
+pub struct MachinePlant<'a> {
+    /// Model.
+    pub model: &'a MachineModel,
+    /// Workspace.
+    pub ws: &'a mut Workspace,
+    /// Flexible forward-kinematics warm start.
+    pub dep: &'a mut DependentState,
+    /// Rigid forward-kinematics warm start.
+    pub rigid: &'a mut DependentState,
+}
+
+impl MachinePlant<'_> {
+    fn coordinates(&self, y: &[f64]) -> Vec<f64> {
+        let n = self.model.dofs();
+        let mut q = y[..n].to_vec();
+        for (qk, q0) in q.iter_mut().zip(&self.model.params.q0) {
+            *qk += q0;
+        }
+        q
+    }
+}
+
+impl Plant for MachinePlant<'_> {
+    fn state_dim(&self) -> usize {
+        2 * self.model.dofs()
+    }
+
+    fn input_dim(&self) -> usize {
+        9
+    }
+
+    fn output_dim(&self) -> usize {
+        KINEMATIC_OUTPUTS
+    }
+
+    fn configuration_dim(&self) -> usize {
+        self.model.dofs()
+    }
+
+    fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
+        let n = self.model.dofs();
+        let q = self.coordinates(y);
+        let mut u_dot = vec![0.0; n];
+        self.model.accelerations(
+            &q,
+            &y[n..],
+            &Loads::from_array(w),
+            self.dep,
+            self.ws,
+            &mut u_dot,
+        )?;
+        dy[..n].copy_from_slice(&y[n..]);
+        dy[n..].copy_from_slice(&u_dot);
+        Ok(())
+    }
+
+    fn outputs(&mut self, y: &[f64], w: &[f64], out: &mut [f64]) -> Result<()> {
+        let mut dy = vec![0.0; y.len()];
+        self.rhs_outputs(y, w, &mut dy, out)
+    }
+
+    fn rhs_outputs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64], out: &mut [f64]) -> Result<()> {
+        let n = self.model.dofs();
+        let q = self.coordinates(y);
+        let u = &y[n..];
+        let mut u_dot = vec![0.0; n];
+        let motion = self.model.accelerations(
+            &q,
+            u,
+            &Loads::from_array(w),
+            self.dep,
+            self.ws,
+            &mut u_dot,
+        )?;
+        self.model.rigid.forward(&q[..ACTUATED], self.rigid)?;
+        let o = Outputs::compute(self.model, &q, u, self.dep, self.rigid, &motion, self.ws)?;
+        out.copy_from_slice(&o.kinematic_vec());
+        dy[..n].copy_from_slice(u);
+        dy[n..].copy_from_slice(&u_dot);
+        Ok(())
+    }
+
+    fn state_steps(&self) -> Vec<f64> {
+        let n = self.model.dofs();
+        (0..2 * n)
+            .map(|k| {
+                if k < n {
+                    CONFIGURATION_STEP
+                } else {
+                    SPEED_STEP
+                }
+            })
+            .collect()
+    }
+}
+
+/// Kinetic ½ uᵀ M* u and potential V* − f*ᵀ Δq + ½ Δqᵀ K* Δq energies about q*.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EnergyModel {
+    /// q*.
+    pub q: Vec<f64>,
+    /// M_s(q*) (column-major).
+    pub mass: Vec<f64>,
+    /// K* = −∂f/∂q at (q*, u = 0) (symmetrised, column-major).
+    pub stiffness: Vec<f64>,
+    /// Conservative generalized force f* = −∇V at q*.
+    pub force: Vec<f64>,
+    /// V(q*).
+    pub potential: f64,
+}
+
+impl EnergyModel {
+    /// The model at configuration q from the linearised dynamics: M* = M_s(q*) and
+    /// K* = −M* ∂u̇/∂q (symmetrised; `accel_q` is the n × n block ∂u̇/∂q of ∂F/∂y,
+    /// column-major), f* = (Q − h)(q*, 0) with no inputs, V* = V(q*).
+    pub fn at(model: &MachineModel, q: &[f64], accel_q: &[f64]) -> Result<Self> {
+        let mut dep = model.mechanism.initial_guess(q);
+        model.mechanism.forward(q, &mut dep)?;
+        let n = q.len();
+        let mass = model.mass_matrix(q, &mut dep)?;
+        let force = model.generalized_force(q, &vec![0.0; n], &Loads::default(), &mut dep)?;
+        let a = nalgebra::DMatrix::from_column_slice(n, n, accel_q);
+        let k = -(&mass * a);
+        let stiffness = (&k + k.transpose()) * 0.5;
+        Ok(EnergyModel {
+            q: q.to_vec(),
+            mass: mass.as_slice().to_vec(),
+            stiffness: stiffness.as_slice().to_vec(),
+            force: force.as_slice().to_vec(),
+            potential: model.potential_energy(q, &dep),
+        })
+    }
+
+    /// (kinetic, potential) at (q, u).
+    pub fn energies(&self, q: &[f64], u: &[f64]) -> (f64, f64) {
+        let n = q.len();
+        let dq: Vec<f64> = q.iter().zip(&self.q).map(|(a, b)| a - b).collect();
+        let (mut ke, mut pe2) = (0.0, 0.0);
+        for c in 0..n {
+            for r in 0..n {
+                ke += u[r] * self.mass[r + n * c] * u[c];
+                pe2 += dq[r] * self.stiffness[r + n * c] * dq[c];
+            }
+        }
+        let linear: f64 = self.force.iter().zip(&dq).map(|(f, d)| f * d).sum();
+        (0.5 * ke, self.potential - linear + 0.5 * pe2)
+    }
+}
