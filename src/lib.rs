@@ -5,7 +5,8 @@
 //! theory of one link: shape functions, integrals, Rayleigh–Ritz, finite elements),
 //! [`mechanism`] (3-PPRS kinematics), [`dynamics`] (eq. 18: M_s, h, Q, statics),
 //! [`integrator`] (Radau IIA), [`study`] (the paper's single-link shape-function
-//! study), [`plot`] (PNG charts), [`cli`] (the `pkm` tool).
+//! study), [`plot`] (PNG charts), [`cli`] (the `pkm` tool), [`fmi`] (the FMI 2.0
+//! Co-Simulation export `PkmFlex.fmu`).
 
 // Tests read best as "the defaults, with one field changed".
 #![cfg_attr(test, allow(clippy::field_reassign_with_default))]
@@ -13,6 +14,7 @@
 pub mod cli;
 pub mod dynamics;
 pub mod error;
+pub mod fmi;
 pub mod integrator;
 pub mod link;
 pub mod mechanism;

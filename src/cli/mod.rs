@@ -1,6 +1,7 @@
 //! The `pkm` command-line tool: one function per command, returning the text to print.
 
 pub mod args;
+mod fmu;
 mod link;
 mod machine;
 
@@ -38,6 +39,11 @@ commands:
       (and case2.csv with --compare-* or --case) and DIR/tooltip.png.
       --case runs a set of Table 3 (1a r=1/300, 1b r=2/3, 1c r=50) or Table 4
       (2a, 2b, 2c) against its reference.
+  package-fmu [--lib PATH] [--out PATH] [--no-plot]
+      writes the FMI 2.0 Co-Simulation FMU (default target/fmu/PkmFlex.fmu next to
+      this executable's target/release) from the cdylib (default
+      target/release/libpkm_flex.so: run `cargo build --release` first), with
+      documentation/index.html and a plot of the default experiment.
   help
       this text.
 
@@ -64,6 +70,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
+        "package-fmu" => fmu::package_fmu_cmd(Args::parse(rest, &["--no-plot"])?),
         other => Err(Error::parameter(
             "command",
             format!("'{other}'"),

@@ -41,6 +41,61 @@ pub struct Outputs {
     pub energy_total: f64,
 }
 
+/// Number of values in [`Outputs::to_array`].
+pub const OUTPUT_VALUES: usize = 36;
+
+impl Outputs {
+    /// Every value in FMU.md order: tool.r, tool.dr, tool.v, tool.a, theta, d, theta_dot,
+    /// d_dot, phi, platform.r, platform.angles, energy.total, energy.kinetic,
+    /// energy.potential.
+    pub fn to_array(&self) -> [f64; OUTPUT_VALUES] {
+        let groups = [
+            self.tool_r,
+            self.tool_dr,
+            self.tool_v,
+            self.tool_a,
+            self.theta,
+            self.d,
+            self.theta_dot,
+            self.d_dot,
+            self.phi,
+            self.platform_r,
+            self.platform_angles,
+            [
+                self.energy_total,
+                self.energy_kinetic,
+                self.energy_potential,
+            ],
+        ];
+        let mut a = [0.0; OUTPUT_VALUES];
+        for (k, g) in groups.iter().enumerate() {
+            a[3 * k..3 * k + 3].copy_from_slice(g);
+        }
+        a
+    }
+
+    /// The inverse of [`Outputs::to_array`].
+    pub fn from_array(a: &[f64; OUTPUT_VALUES]) -> Outputs {
+        let g = |k: usize| [a[3 * k], a[3 * k + 1], a[3 * k + 2]];
+        Outputs {
+            tool_r: g(0),
+            tool_dr: g(1),
+            tool_v: g(2),
+            tool_a: g(3),
+            theta: g(4),
+            d: g(5),
+            theta_dot: g(6),
+            d_dot: g(7),
+            phi: g(8),
+            platform_r: g(9),
+            platform_angles: g(10),
+            energy_total: a[33],
+            energy_kinetic: a[34],
+            energy_potential: a[35],
+        }
+    }
+}
+
 fn arr(v: Vector3<f64>) -> [f64; 3] {
     [v.x, v.y, v.z]
 }

@@ -28,28 +28,9 @@ energy_total,energy_kinetic,energy_potential";
 /// One CSV row (full precision).
 pub fn csv_row(t: f64, o: &Outputs) -> String {
     let mut s = format!("{t:.9e}");
-    for group in [
-        o.tool_r,
-        o.tool_dr,
-        o.tool_v,
-        o.tool_a,
-        o.theta,
-        o.d,
-        o.theta_dot,
-        o.d_dot,
-        o.phi,
-        o.platform_r,
-        o.platform_angles,
-    ] {
-        for v in group {
-            let _ = write!(s, ",{v:.16e}");
-        }
+    for v in o.to_array() {
+        let _ = write!(s, ",{v:.16e}");
     }
-    let _ = write!(
-        s,
-        ",{:.16e},{:.16e},{:.16e}",
-        o.energy_total, o.energy_kinetic, o.energy_potential
-    );
     s
 }
 

@@ -1,0 +1,741 @@
+//! The exported FMI 2.0 functions (common and Co-Simulation). Each one catches panics,
+//! checks its pointers and dispatches to [`Instance`]; nothing else happens here.
+//! Functions this FMU does not support log the reason and return fmi2Error.
+#![allow(non_snake_case)]
+#![allow(clippy::missing_safety_doc)]
+
+use super::instance::{CallResult, Instance, Mode, Value, c_str, log_with};
+use super::pkmflex::PkmFlex;
+use super::types::*;
+use super::variables::{GUID, VarType};
+use std::collections::HashSet;
+use std::ffi::{CStr, c_int};
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::sync::Mutex;
+
+/// The instance type behind `fmi2Component`.
+pub type PkmInstance = Instance<PkmFlex>;
+
+/// Live instances, so that a stale or foreign `fmi2Component` is refused, not used.
+static LIVE: Mutex<Option<HashSet<usize>>> = Mutex::new(None);
+
+fn live(c: fmi2Component) -> bool {
+    let g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
+    g.as_ref().is_some_and(|s| s.contains(&(c as usize)))
+}
+
+fn set_live(c: fmi2Component, on: bool) {
+    let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
+    let s = g.get_or_insert_with(HashSet::new);
+    if on {
+        s.insert(c as usize);
+    } else {
+        s.remove(&(c as usize));
+    }
+}
+
+fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".into()
+    }
+}
+
+/// Runs `f` on the instance behind `c`, catching panics.
+fn with(
+    c: fmi2Component,
+    func: &str,
+    f: impl FnOnce(&mut PkmInstance) -> CallResult,
+) -> fmi2Status {
+    if c.is_null() || !live(c) {
+        return FMI2_ERROR;
+    }
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: `c` was created by fmi2Instantiate (it is live) and the importer calls
+        // one function of an instance at a time.
+        let inst = unsafe { &mut *(c as *mut PkmInstance) };
+        f(inst)
+    }));
+    match r {
+        Ok(Ok(())) => FMI2_OK,
+        Ok(Err(s)) => s,
+        Err(p) => {
+            let text = panic_text(p);
+            let _ = catch_unwind(AssertUnwindSafe(|| {
+                // SAFETY: as above; the closure that panicked no longer borrows it.
+                let inst = unsafe { &mut *(c as *mut PkmInstance) };
+                inst.force_error(func, &format!("internal error (panic): {text}"));
+            }));
+            FMI2_ERROR
+        }
+    }
+}
+
+/// A slice from a pointer and a length (NULL is fine for length 0).
+unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
+    if n == 0 {
+        Some(&[])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the caller passes an array of n elements.
+        Some(unsafe { std::slice::from_raw_parts(p, n) })
+    }
+}
+
+unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
+    if n == 0 {
+        Some(&mut [])
+    } else if p.is_null() {
+        None
+    } else {
+        // SAFETY: the caller passes an array of n elements.
+        Some(unsafe { std::slice::from_raw_parts_mut(p, n) })
+    }
+}
+
+fn null_arg(inst: &PkmInstance, func: &str, what: &str) -> fmi2Status {
+    inst.error(func, format!("argument {what} is NULL"))
+}
+
+impl PkmInstance {
+    /// After a panic: log and enter the error state.
+    fn force_error(&mut self, func: &str, msg: &str) {
+        self.error(func, msg);
+        self.enter_error();
+    }
+}
+
+// ---------------------------------------------------------------- common functions
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetTypesPlatform() -> *const fmi2Char {
+    TYPES_PLATFORM.as_ptr()
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetVersion() -> *const fmi2Char {
+    VERSION.as_ptr()
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
+    const F: &str = "fmi2SetDebugLogging";
+    with(c, F, |inst| {
+        // SAFETY: an array of nCategories strings.
+        let Some(cats) = (unsafe { slice(categories, nCategories) }) else {
+            return Err(null_arg(inst, F, "categories"));
+        };
+        let mut names = Vec::with_capacity(cats.len());
+        for &s in cats {
+            // SAFETY: NUL-terminated strings.
+            match unsafe { c_str(s) } {
+                Some(n) => names.push(n),
+                None => return Err(null_arg(inst, F, "categories[i]")),
+            }
+        }
+        inst.set_debug_logging(loggingOn != FMI2_FALSE, &names)
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2Instantiate(
+    instanceName: fmi2String,
+    fmuType: fmi2Type,
+    fmuGUID: fmi2String,
+    _fmuResourceLocation: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    _visible: fmi2Boolean,
+    loggingOn: fmi2Boolean,
+) -> fmi2Component {
+    let r = catch_unwind(AssertUnwindSafe(|| {
+        if functions.is_null() {
+            return std::ptr::null_mut();
+        }
+        // SAFETY: a valid fmi2CallbackFunctions; it is copied.
+        let callbacks = unsafe { *functions };
+        // SAFETY: NUL-terminated strings or NULL.
+        let name = unsafe { c_str(instanceName) };
+        let guid = unsafe { c_str(fmuGUID) };
+        let shown = name.clone().unwrap_or_else(|| "PkmFlex".into());
+        let shown_c = std::ffi::CString::new(shown.replace('\0', " ")).expect("no NUL");
+        let refuse = |msg: String| {
+            log_with(
+                &callbacks,
+                &shown_c,
+                FMI2_ERROR,
+                super::instance::Category::Error,
+                &format!("fmi2Instantiate: {msg}"),
+            );
+            std::ptr::null_mut()
+        };
+        let Some(name) = name.filter(|n| !n.is_empty()) else {
+            return refuse("instanceName is NULL or empty".into());
+        };
+        if fmuType != FMI2_CO_SIMULATION {
+            return refuse(format!(
+                "fmuType {fmuType} is not supported: PkmFlex is a Co-Simulation FMU (fmi2CoSimulation = 1)"
+            ));
+        }
+        match guid {
+            Some(g) if g == GUID => {}
+            Some(g) => {
+                return refuse(format!(
+                    "GUID '{g}' does not match this FMU's GUID '{GUID}'"
+                ));
+            }
+            None => return refuse("fmuGUID is NULL".into()),
+        }
+        let inst = Box::new(PkmInstance::new(&name, callbacks, loggingOn != FMI2_FALSE));
+        inst.log(
+            FMI2_OK,
+            super::instance::Category::Events,
+            &format!("instantiated '{name}' (PkmFlex, GUID {GUID})"),
+        );
+        let c = Box::into_raw(inst) as fmi2Component;
+        set_live(c, true);
+        c
+    }));
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
+    if c.is_null() || !live(c) {
+        return;
+    }
+    set_live(c, false);
+    let _ = catch_unwind(AssertUnwindSafe(|| {
+        // SAFETY: created by Box::into_raw in fmi2Instantiate, and no longer live.
+        drop(unsafe { Box::from_raw(c as *mut PkmInstance) });
+    }));
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    toleranceDefined: fmi2Boolean,
+    tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
+    with(c, "fmi2SetupExperiment", |inst| {
+        inst.setup_experiment(
+            (toleranceDefined != FMI2_FALSE).then_some(tolerance),
+            startTime,
+            (stopTimeDefined != FMI2_FALSE).then_some(stopTime),
+        )
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
+    with(c, "fmi2EnterInitializationMode", |i| {
+        i.enter_initialization_mode()
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
+    with(c, "fmi2ExitInitializationMode", |i| {
+        i.exit_initialization_mode()
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
+    with(c, "fmi2Terminate", |i| i.terminate())
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
+    with(c, "fmi2Reset", |i| i.reset())
+}
+
+/// fmi2GetXXX: reads `vr` into `out` with `conv`.
+unsafe fn get_values<T>(
+    c: fmi2Component,
+    func: &'static str,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    out: *mut T,
+    types: &'static [VarType],
+    conv: impl Fn(&mut PkmInstance, Vec<Value>) -> Vec<T>,
+) -> fmi2Status {
+    with(c, func, |inst| {
+        // SAFETY: arrays of nvr elements.
+        let (Some(vrs), Some(dst)) = (unsafe { slice(vr, nvr) }, unsafe { slice_mut(out, nvr) })
+        else {
+            return Err(null_arg(inst, func, "vr or value"));
+        };
+        let vals = inst.get(func, vrs, types)?;
+        for (d, v) in dst.iter_mut().zip(conv(inst, vals)) {
+            *d = v;
+        }
+        Ok(())
+    })
+}
+
+/// fmi2SetXXX: converts `values` with `conv` and sets them.
+unsafe fn set_values<T: Copy>(
+    c: fmi2Component,
+    func: &'static str,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    values: *const T,
+    types: &'static [VarType],
+    conv: impl Fn(T) -> Option<Value>,
+) -> fmi2Status {
+    with(c, func, |inst| {
+        // SAFETY: arrays of nvr elements.
+        let (Some(vrs), Some(src)) = (unsafe { slice(vr, nvr) }, unsafe { slice(values, nvr) })
+        else {
+            return Err(null_arg(inst, func, "vr or value"));
+        };
+        let mut vals = Vec::with_capacity(nvr);
+        for &x in src {
+            match conv(x) {
+                Some(v) => vals.push(v),
+                None => return Err(null_arg(inst, func, "value[i]")),
+            }
+        }
+        inst.set(func, vrs, vals, types)
+    })
+}
+
+const REAL: &[VarType] = &[VarType::Real];
+const INTEGER: &[VarType] = &[VarType::Integer, VarType::Enumeration];
+const BOOLEAN: &[VarType] = &[VarType::Boolean];
+const STRING: &[VarType] = &[VarType::String];
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        get_values(c, "fmi2GetReal", vr, nvr, value, REAL, |_, v| {
+            v.into_iter()
+                .map(|x| if let Value::Real(r) = x { r } else { f64::NAN })
+                .collect()
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        get_values(c, "fmi2GetInteger", vr, nvr, value, INTEGER, |_, v| {
+            v.into_iter()
+                .map(|x| if let Value::Integer(i) = x { i } else { 0 })
+                .collect()
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        get_values(c, "fmi2GetBoolean", vr, nvr, value, BOOLEAN, |_, v| {
+            v.into_iter()
+                .map(|x| c_int::from(matches!(x, Value::Boolean(true))))
+                .collect()
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        get_values(c, "fmi2GetString", vr, nvr, value, STRING, |inst, v| {
+            let texts = v
+                .into_iter()
+                .map(|x| {
+                    if let Value::String(s) = x {
+                        s
+                    } else {
+                        String::new()
+                    }
+                })
+                .collect();
+            inst.keep_strings(texts)
+                .iter()
+                .map(|s| s.as_ptr())
+                .collect()
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetReal(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        set_values(c, "fmi2SetReal", vr, nvr, value, REAL, |x| {
+            Some(Value::Real(x))
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Integer,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        set_values(c, "fmi2SetInteger", vr, nvr, value, INTEGER, |x| {
+            Some(Value::Integer(x))
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays.
+    unsafe {
+        set_values(c, "fmi2SetBoolean", vr, nvr, value, BOOLEAN, |x| {
+            Some(Value::Boolean(x != FMI2_FALSE))
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2String,
+) -> fmi2Status {
+    // SAFETY: forwarded arrays; each string is NUL-terminated or NULL (refused).
+    unsafe {
+        set_values(c, "fmi2SetString", vr, nvr, value, STRING, |x| {
+            c_str(x).map(Value::String)
+        })
+    }
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
+    const F: &str = "fmi2GetFMUstate";
+    with(c, F, |inst| {
+        if state.is_null() {
+            return Err(null_arg(inst, F, "FMUstate"));
+        }
+        // SAFETY: a valid pointer to an fmi2FMUstate (NULL or one of ours).
+        let existing = unsafe { *state };
+        let s = inst.get_fmu_state(existing)?;
+        // SAFETY: as above.
+        unsafe { *state = s };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
+    with(c, "fmi2SetFMUstate", |inst| inst.set_fmu_state(state))
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: &str = "fmi2FreeFMUstate";
+    with(c, F, |inst| {
+        if state.is_null() {
+            return Err(null_arg(inst, F, "FMUstate"));
+        }
+        // SAFETY: a valid pointer to an fmi2FMUstate.
+        inst.free_fmu_state(unsafe { *state })?;
+        // SAFETY: as above.
+        unsafe { *state = std::ptr::null_mut() };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
+    const F: &str = "fmi2SerializedFMUstateSize";
+    with(c, F, |inst| {
+        if size.is_null() {
+            return Err(null_arg(inst, F, "size"));
+        }
+        let n = inst.serialize_fmu_state(F, state)?.len();
+        // SAFETY: a valid pointer.
+        unsafe { *size = n };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
+    const F: &str = "fmi2SerializeFMUstate";
+    with(c, F, |inst| {
+        let bytes = inst.serialize_fmu_state(F, state)?;
+        if size < bytes.len() {
+            return Err(inst.error(
+                F,
+                format!(
+                    "buffer of {size} bytes is too small for {} bytes",
+                    bytes.len()
+                ),
+            ));
+        }
+        // SAFETY: a buffer of `size` bytes.
+        let Some(dst) = (unsafe { slice_mut(serializedState as *mut u8, bytes.len()) }) else {
+            return Err(null_arg(inst, F, "serializedState"));
+        };
+        dst.copy_from_slice(&bytes);
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
+    const F: &str = "fmi2DeSerializeFMUstate";
+    with(c, F, |inst| {
+        // SAFETY: a buffer of `size` bytes.
+        let Some(bytes) = (unsafe { slice(serializedState as *const u8, size) }) else {
+            return Err(null_arg(inst, F, "serializedState"));
+        };
+        if state.is_null() {
+            return Err(null_arg(inst, F, "FMUstate"));
+        }
+        let s = inst.deserialize_fmu_state(bytes)?;
+        // SAFETY: a valid pointer.
+        unsafe { *state = s };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetDirectionalDerivative(
+    c: fmi2Component,
+    _vUnknown_ref: *const fmi2ValueReference,
+    _nUnknown: usize,
+    _vKnown_ref: *const fmi2ValueReference,
+    _nKnown: usize,
+    _dvKnown: *const fmi2Real,
+    _dvUnknown: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetDirectionalDerivative";
+    with(c, F, |inst| {
+        Err(inst.error(F, "not supported (providesDirectionalDerivative = false)"))
+    })
+}
+
+// ---------------------------------------------------------------- co-simulation
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2SetRealInputDerivatives";
+    with(c, F, |inst| {
+        // SAFETY: arrays of nvr elements.
+        let arrays = unsafe { (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) };
+        let (Some(vrs), Some(ord), Some(vals)) = arrays else {
+            return Err(null_arg(inst, F, "vr, order or value"));
+        };
+        inst.set_input_derivatives(vrs, ord, vals)
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    _nvr: usize,
+    _order: *const fmi2Integer,
+    _value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetRealOutputDerivatives";
+    with(c, F, |inst| {
+        Err(inst.error(F, "not supported (maxOutputDerivativeOrder = 0)"))
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
+    with(c, "fmi2DoStep", |inst| {
+        inst.do_step(currentCommunicationPoint, communicationStepSize)
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
+    const F: &str = "fmi2CancelStep";
+    with(c, F, |inst| {
+        Err(inst.error(
+            F,
+            "not supported: fmi2DoStep is synchronous and never returns fmi2Pending",
+        ))
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Status,
+) -> fmi2Status {
+    const F: &str = "fmi2GetStatus";
+    with(c, F, |inst| {
+        if value.is_null() {
+            return Err(null_arg(inst, F, "value"));
+        }
+        let v = inst.status(s)?;
+        // SAFETY: a valid pointer.
+        unsafe { *value = v };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Real,
+) -> fmi2Status {
+    const F: &str = "fmi2GetRealStatus";
+    with(c, F, |inst| {
+        if value.is_null() {
+            return Err(null_arg(inst, F, "value"));
+        }
+        let v = inst.real_status(s)?;
+        // SAFETY: a valid pointer.
+        unsafe { *value = v };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetIntegerStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    _value: *mut fmi2Integer,
+) -> fmi2Status {
+    const F: &str = "fmi2GetIntegerStatus";
+    with(c, F, |inst| {
+        inst.require(F, super::instance::masks::STATUS)?;
+        Err(inst.error(F, format!("status kind {s} has no Integer value")))
+    })
+}
+
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn fmi2GetBooleanStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    const F: &str = "fmi2GetBooleanStatus";
+    with(c, F, |inst| {
+        if value.is_null() {
+            return Err(null_arg(inst, F, "value"));
+        }
+        let v = inst.boolean_status(s)?;
+        // SAFETY: a valid pointer.
+        unsafe { *value = c_int::from(v) };
+        Ok(())
+    })
+}
+
+#[unsafe(no_mangle)]
+pub extern "C" fn fmi2GetStringStatus(
+    c: fmi2Component,
+    s: fmi2StatusKind,
+    _value: *mut fmi2String,
+) -> fmi2Status {
+    const F: &str = "fmi2GetStringStatus";
+    with(c, F, |inst| {
+        inst.require(F, super::instance::masks::STATUS)?;
+        Err(inst.error(
+            F,
+            format!(
+                "status kind {s} has no String value (fmi2PendingStatus: steps are synchronous)"
+            ),
+        ))
+    })
+}
+
+/// The instance state of a component (for tests).
+pub fn mode_of(c: fmi2Component) -> Option<Mode> {
+    if c.is_null() || !live(c) {
+        return None;
+    }
+    // SAFETY: live instance.
+    Some(unsafe { &*(c as *const PkmInstance) }.mode())
+}
+
+/// The version string as a Rust string.
+pub fn version() -> &'static str {
+    // SAFETY: a static C string literal.
+    unsafe { CStr::from_ptr(fmi2GetVersion()) }
+        .to_str()
+        .unwrap_or("2.0")
+}

@@ -1,0 +1,765 @@
+//! A generic FMI 2.0 Co-Simulation instance: the state machine of the standard, logging
+//! through the importer's callback with the LogCategories of the XML, variable access
+//! by value reference with type and causality checks, FMU states and their
+//! serialization, and the last successful time. It knows nothing of the machine: the
+//! physics comes in through [`CoSimModel`].
+//!
+//! Errors: a refused call (illegal call sequence, unknown value reference, wrong type, a
+//! value that cannot be accepted) returns fmi2Error and leaves the instance as it was; a
+//! failure of the model (invalid parameters at `fmi2ExitInitializationMode`, a failed
+//! `fmi2DoStep`) returns fmi2Error and puts the instance into the error state, from
+//! which `fmi2SetFMUstate`, `fmi2Reset` and `fmi2FreeInstance` lead on.
+
+use super::bytes::{ByteReader, ByteWriter};
+use super::types::*;
+use super::variables::{Causality, VARIABLES, VarType, Variability, Variable, by_value_reference};
+use std::collections::HashSet;
+use std::ffi::{CStr, CString};
+
+/// A value of any FMI type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// Real.
+    Real(f64),
+    /// Integer or Enumeration.
+    Integer(i32),
+    /// Boolean.
+    Boolean(bool),
+    /// String.
+    String(String),
+}
+
+/// The model behind an instance. Errors are messages naming the variable and value.
+pub trait CoSimModel: Sized {
+    /// The model's part of an FMU state.
+    type State: Clone;
+
+    /// A model with every variable at its start value.
+    fn new() -> Self;
+    /// Reads a variable (any causality).
+    fn get(&mut self, v: &Variable) -> Result<Value, String>;
+    /// Checks that `value` can be set (type and mode checks are done already).
+    fn check(&self, v: &Variable, value: &Value) -> Result<(), String>;
+    /// Sets an input or parameter (after [`CoSimModel::check`]).
+    fn set(&mut self, v: &Variable, value: Value) -> Result<(), String>;
+    /// Sets the first derivative of a Real input, valid for the next step.
+    fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String>;
+    /// `fmi2SetupExperiment`.
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>);
+    /// `fmi2ExitInitializationMode`: builds the model; returns a message to log as event.
+    fn exit_initialization(&mut self) -> Result<String, String>;
+    /// `fmi2DoStep`; on success a message for logAll, on failure the state is unchanged.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<String, String>;
+    /// Back to the start values.
+    fn reset(&mut self);
+    /// Copies the state.
+    fn get_state(&mut self) -> Result<Self::State, String>;
+    /// Restores a state.
+    fn set_state(&mut self, s: &Self::State) -> Result<(), String>;
+    /// Writes a state.
+    fn serialize(s: &Self::State, w: &mut ByteWriter);
+    /// Reads a state, checking that it fits this model.
+    fn deserialize(r: &mut ByteReader) -> Result<Self::State, String>;
+}
+
+/// The instance states of FMI 2.0 Co-Simulation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// After fmi2Instantiate or fmi2Reset.
+    Instantiated,
+    /// Between fmi2EnterInitializationMode and fmi2ExitInitializationMode.
+    InitializationMode,
+    /// Ready for fmi2DoStep.
+    StepComplete,
+    /// After a step that returned fmi2Discard (not used by this FMU, kept for the masks).
+    StepFailed,
+    /// After fmi2Terminate.
+    Terminated,
+    /// After a failure: only get, FMU state, reset and free.
+    Error,
+}
+
+impl Mode {
+    fn code(self) -> u8 {
+        match self {
+            Mode::Instantiated => 0,
+            Mode::InitializationMode => 1,
+            Mode::StepComplete => 2,
+            Mode::StepFailed => 3,
+            Mode::Terminated => 4,
+            Mode::Error => 5,
+        }
+    }
+
+    fn from_code(c: u8) -> Option<Mode> {
+        masks::ANY.iter().copied().find(|m| m.code() == c)
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Mode::Instantiated => "instantiated",
+            Mode::InitializationMode => "initialization mode",
+            Mode::StepComplete => "step complete",
+            Mode::StepFailed => "step failed",
+            Mode::Terminated => "terminated",
+            Mode::Error => "error",
+        }
+    }
+}
+
+use Mode::*;
+
+/// Where each function may be called (after the Reference FMUs' masks).
+pub mod masks {
+    use super::Mode::{self, *};
+    /// Free, reset, FMU state functions, debug logging.
+    pub const ANY: &[Mode] = &[
+        Instantiated,
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    /// fmi2SetupExperiment, fmi2EnterInitializationMode.
+    pub const INSTANTIATED: &[Mode] = &[Instantiated];
+    /// fmi2ExitInitializationMode.
+    pub const INITIALIZATION: &[Mode] = &[InitializationMode];
+    /// fmi2GetXXX.
+    pub const GET: &[Mode] = &[
+        InitializationMode,
+        StepComplete,
+        StepFailed,
+        Terminated,
+        Error,
+    ];
+    /// fmi2SetXXX, fmi2SetRealInputDerivatives.
+    pub const SET: &[Mode] = &[Instantiated, InitializationMode, StepComplete];
+    /// fmi2DoStep.
+    pub const STEP: &[Mode] = &[StepComplete];
+    /// fmi2Terminate.
+    pub const TERMINATE: &[Mode] = &[StepComplete, StepFailed];
+    /// fmi2GetStatus functions.
+    pub const STATUS: &[Mode] = &[StepComplete, StepFailed, Terminated];
+}
+
+/// Log categories of the XML (by position in `LOG_CATEGORIES`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Category {
+    /// Lifecycle events.
+    Events,
+    /// Warnings.
+    Warning,
+    /// Errors.
+    Error,
+    /// Every call.
+    All,
+}
+
+impl Category {
+    fn xml_name(self) -> &'static str {
+        match self {
+            Category::Events => "logEvents",
+            Category::Warning => "logStatusWarning",
+            Category::Error => "logStatusError",
+            Category::All => "logAll",
+        }
+    }
+
+    fn position(self) -> usize {
+        super::variables::LOG_CATEGORIES
+            .iter()
+            .position(|(n, _)| *n == self.xml_name())
+            .expect("log category declared in modelDescription.xml")
+    }
+}
+
+/// A copy of an instance's state (fmi2FMUstate points to one of these).
+#[derive(Debug, Clone)]
+pub struct FmuState<S> {
+    mode: Mode,
+    last_successful_time: f64,
+    model: S,
+}
+
+/// Magic number of serialized FMU states.
+pub const STATE_MAGIC: &[u8; 8] = b"PKMFLEXS";
+/// Version of the serialized format.
+pub const STATE_FORMAT_VERSION: u32 = 1;
+const STATE_END: &[u8; 4] = b"END.";
+
+/// An FMI 2.0 CS instance of model `M`.
+pub struct Instance<M: CoSimModel> {
+    name: CString,
+    callbacks: fmi2CallbackFunctions,
+    categories: Vec<bool>,
+    mode: Mode,
+    model: M,
+    start_time: f64,
+    last_successful_time: f64,
+    strings: Vec<CString>,
+    states: HashSet<usize>,
+}
+
+/// Result of an FMI call: Ok, or the status to return (the message was logged).
+pub type CallResult<T = ()> = std::result::Result<T, fmi2Status>;
+
+/// Converts a C string argument (may be NULL).
+///
+/// # Safety
+/// `s` must be NULL or a NUL-terminated string.
+pub unsafe fn c_str(s: fmi2String) -> Option<String> {
+    if s.is_null() {
+        None
+    } else {
+        // SAFETY: the caller promises a NUL-terminated string.
+        Some(unsafe { CStr::from_ptr(s) }.to_string_lossy().into_owned())
+    }
+}
+
+impl<M: CoSimModel> Instance<M> {
+    /// `fmi2Instantiate` after the argument checks of the caller.
+    pub fn new(name: &str, callbacks: fmi2CallbackFunctions, logging_on: bool) -> Self {
+        let mut categories = vec![logging_on; super::variables::LOG_CATEGORIES.len()];
+        categories[Category::Error.position()] = true;
+        categories[Category::Warning.position()] = true;
+        Instance {
+            name: CString::new(name.replace('\0', " ")).expect("no NUL"),
+            callbacks,
+            categories,
+            mode: Instantiated,
+            model: M::new(),
+            start_time: 0.0,
+            last_successful_time: 0.0,
+            strings: Vec::new(),
+            states: HashSet::new(),
+        }
+    }
+
+    /// The model (for tests and benchmarks).
+    pub fn model(&mut self) -> &mut M {
+        &mut self.model
+    }
+
+    /// The instance state.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// Enters the error state (after a panic caught at the C boundary).
+    pub fn enter_error(&mut self) {
+        self.mode = Error;
+    }
+
+    /// Logs `msg` with `status` in `category` if that category is enabled. The message is
+    /// passed as the argument of a "%s" format, so `%` in it is printed as is.
+    pub fn log(&self, status: fmi2Status, category: Category, msg: &str) {
+        if !self.categories[category.position()] {
+            return;
+        }
+        log_with(&self.callbacks, &self.name, status, category, msg);
+    }
+
+    /// Logs an error in logStatusError and returns fmi2Error.
+    pub fn error(&self, func: &str, msg: impl AsRef<str>) -> fmi2Status {
+        self.log(
+            FMI2_ERROR,
+            Category::Error,
+            &format!("{func}: {}", msg.as_ref()),
+        );
+        FMI2_ERROR
+    }
+
+    /// Checks that `func` may be called in the current state.
+    pub fn require(&self, func: &str, allowed: &[Mode]) -> CallResult {
+        if allowed.contains(&self.mode) {
+            self.log(FMI2_OK, Category::All, func);
+            Ok(())
+        } else {
+            Err(self.error(
+                func,
+                format!(
+                    "illegal call sequence: not allowed in state '{}'",
+                    self.mode.name()
+                ),
+            ))
+        }
+    }
+
+    /// A model failure: logs, enters the error state, returns fmi2Error.
+    fn fail(&mut self, func: &str, msg: impl AsRef<str>) -> fmi2Status {
+        self.mode = Error;
+        self.error(func, msg)
+    }
+
+    /// `fmi2SetDebugLogging`.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> CallResult {
+        self.require("fmi2SetDebugLogging", masks::ANY)?;
+        if categories.is_empty() {
+            self.categories.iter_mut().for_each(|c| *c = on);
+            return Ok(());
+        }
+        let mut positions = Vec::new();
+        for name in categories {
+            match super::variables::LOG_CATEGORIES
+                .iter()
+                .position(|(n, _)| n == name)
+            {
+                Some(p) => positions.push(p),
+                None => {
+                    return Err(self.error(
+                        "fmi2SetDebugLogging",
+                        format!(
+                            "unknown log category '{name}' (known: {})",
+                            super::variables::LOG_CATEGORIES
+                                .iter()
+                                .map(|(n, _)| *n)
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    ));
+                }
+            }
+        }
+        for p in positions {
+            self.categories[p] = on;
+        }
+        Ok(())
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> CallResult {
+        const F: &str = "fmi2SetupExperiment";
+        self.require(F, masks::INSTANTIATED)?;
+        if !start.is_finite() {
+            return Err(self.error(F, format!("startTime = {start} must be finite")));
+        }
+        if let Some(t) = tolerance
+            && !(t.is_finite() && t > 0.0)
+        {
+            return Err(self.error(F, format!("tolerance = {t} must be finite and > 0")));
+        }
+        if let Some(s) = stop
+            && !(s.is_finite() && s >= start)
+        {
+            return Err(self.error(
+                F,
+                format!("stopTime = {s} must be finite and >= startTime = {start}"),
+            ));
+        }
+        self.model.setup_experiment(tolerance, start, stop);
+        self.start_time = start;
+        self.last_successful_time = start;
+        Ok(())
+    }
+
+    /// `fmi2EnterInitializationMode`.
+    pub fn enter_initialization_mode(&mut self) -> CallResult {
+        self.require("fmi2EnterInitializationMode", masks::INSTANTIATED)?;
+        self.mode = InitializationMode;
+        Ok(())
+    }
+
+    /// `fmi2ExitInitializationMode`: builds the model from the parameters.
+    pub fn exit_initialization_mode(&mut self) -> CallResult {
+        const F: &str = "fmi2ExitInitializationMode";
+        self.require(F, masks::INITIALIZATION)?;
+        match self.model.exit_initialization() {
+            Ok(msg) => {
+                self.mode = StepComplete;
+                self.last_successful_time = self.start_time;
+                self.log(FMI2_OK, Category::Events, &msg);
+                Ok(())
+            }
+            Err(e) => Err(self.fail(F, e)),
+        }
+    }
+
+    /// `fmi2Terminate`.
+    pub fn terminate(&mut self) -> CallResult {
+        self.require("fmi2Terminate", masks::TERMINATE)?;
+        self.mode = Terminated;
+        self.log(FMI2_OK, Category::Events, "terminated");
+        Ok(())
+    }
+
+    /// `fmi2Reset`: back to the instantiated state with the start values.
+    pub fn reset(&mut self) -> CallResult {
+        self.require("fmi2Reset", masks::ANY)?;
+        self.model.reset();
+        self.mode = Instantiated;
+        self.start_time = 0.0;
+        self.last_successful_time = 0.0;
+        self.log(FMI2_OK, Category::Events, "reset to the start values");
+        Ok(())
+    }
+
+    fn lookup(&self, func: &str, vr: fmi2ValueReference) -> CallResult<&'static Variable> {
+        by_value_reference(vr)
+            .ok_or_else(|| self.error(func, format!("unknown value reference {vr}")))
+    }
+
+    fn check_type(&self, func: &str, v: &Variable, types: &[VarType]) -> CallResult {
+        if types.contains(&v.ty) {
+            Ok(())
+        } else {
+            Err(self.error(
+                func,
+                format!(
+                    "variable {} (value reference {}) is of type {}",
+                    v.name,
+                    v.value_reference,
+                    v.ty.name()
+                ),
+            ))
+        }
+    }
+
+    /// Reads the variables `vrs` of the given types.
+    pub fn get(
+        &mut self,
+        func: &str,
+        vrs: &[fmi2ValueReference],
+        types: &[VarType],
+    ) -> CallResult<Vec<Value>> {
+        self.require(func, masks::GET)?;
+        let mut out = Vec::with_capacity(vrs.len());
+        for &vr in vrs {
+            let v = self.lookup(func, vr)?;
+            self.check_type(func, v, types)?;
+            match self.model.get(v) {
+                Ok(x) => out.push(x),
+                Err(e) => return Err(self.error(func, e)),
+            }
+        }
+        Ok(out)
+    }
+
+    /// Keeps strings returned by fmi2GetString alive until the next call.
+    pub fn keep_strings(&mut self, values: Vec<String>) -> &[CString] {
+        self.strings = values
+            .into_iter()
+            .map(|s| CString::new(s.replace('\0', " ")).expect("no NUL"))
+            .collect();
+        &self.strings
+    }
+
+    /// Sets the variables `vrs` (all checked before any is set).
+    pub fn set(
+        &mut self,
+        func: &str,
+        vrs: &[fmi2ValueReference],
+        values: Vec<Value>,
+        types: &[VarType],
+    ) -> CallResult {
+        self.require(func, masks::SET)?;
+        let mut vars = Vec::with_capacity(vrs.len());
+        for (&vr, value) in vrs.iter().zip(&values) {
+            let v = self.lookup(func, vr)?;
+            self.check_type(func, v, types)?;
+            self.check_settable(func, v)?;
+            if let Value::Real(x) = value
+                && !x.is_finite()
+            {
+                return Err(self.error(
+                    func,
+                    format!("{} = {x} refused: values must be finite", v.name),
+                ));
+            }
+            if let Err(e) = self.model.check(v, value) {
+                return Err(self.error(func, e));
+            }
+            vars.push(v);
+        }
+        for (v, value) in vars.into_iter().zip(values) {
+            if let Err(e) = self.model.set(v, value) {
+                return Err(self.fail(func, e));
+            }
+        }
+        Ok(())
+    }
+
+    fn check_settable(&self, func: &str, v: &Variable) -> CallResult {
+        let refuse = |why: &str| {
+            Err(self.error(
+                func,
+                format!("{} (value reference {}) {why}", v.name, v.value_reference),
+            ))
+        };
+        match v.causality {
+            Causality::Input => Ok(()),
+            Causality::Parameter => {
+                if self.mode == StepComplete && v.variability != Variability::Tunable {
+                    refuse("is a fixed parameter and cannot be set after initialization")
+                } else {
+                    Ok(())
+                }
+            }
+            other => refuse(&format!("is {} and cannot be set", other.name())),
+        }
+    }
+
+    /// `fmi2SetRealInputDerivatives` (first order only).
+    pub fn set_input_derivatives(
+        &mut self,
+        vrs: &[fmi2ValueReference],
+        orders: &[fmi2Integer],
+        values: &[f64],
+    ) -> CallResult {
+        const F: &str = "fmi2SetRealInputDerivatives";
+        self.require(F, masks::SET)?;
+        let mut vars = Vec::with_capacity(vrs.len());
+        for ((&vr, &order), &x) in vrs.iter().zip(orders).zip(values) {
+            let v = self.lookup(F, vr)?;
+            if v.causality != Causality::Input || v.ty != VarType::Real {
+                return Err(self.error(F, format!("{} is not a Real input", v.name)));
+            }
+            if order != 1 {
+                return Err(self.error(
+                    F,
+                    format!(
+                        "{}: derivative order {order} is not supported (only 1)",
+                        v.name
+                    ),
+                ));
+            }
+            if !x.is_finite() {
+                return Err(self.error(
+                    F,
+                    format!("d{}/dt = {x} refused: values must be finite", v.name),
+                ));
+            }
+            vars.push(v);
+        }
+        for (v, &x) in vars.into_iter().zip(values) {
+            if let Err(e) = self.model.set_input_derivative(v, x) {
+                return Err(self.fail(F, e));
+            }
+        }
+        Ok(())
+    }
+
+    /// `fmi2DoStep`.
+    pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
+        const F: &str = "fmi2DoStep";
+        self.require(F, masks::STEP)?;
+        match self.model.do_step(t, h) {
+            Ok(msg) => {
+                self.last_successful_time = t + h;
+                self.log(FMI2_OK, Category::All, &msg);
+                Ok(())
+            }
+            Err(e) => Err(self.fail(F, e)),
+        }
+    }
+
+    /// A status query that has one answer: `value` for `kind == want`.
+    fn status_query<T>(
+        &self,
+        func: &str,
+        kind: fmi2StatusKind,
+        want: fmi2StatusKind,
+        value: T,
+    ) -> CallResult<T> {
+        self.require(func, masks::STATUS)?;
+        if kind == want {
+            Ok(value)
+        } else {
+            Err(self.error(
+                func,
+                format!("status kind {kind} is not available from {func} (steps are synchronous)"),
+            ))
+        }
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`.
+    pub fn real_status(&self, kind: fmi2StatusKind) -> CallResult<f64> {
+        let t = self.last_successful_time;
+        self.status_query("fmi2GetRealStatus", kind, FMI2_LAST_SUCCESSFUL_TIME, t)
+    }
+
+    /// `fmi2GetBooleanStatus(fmi2Terminated)`: the FMU never asks to terminate.
+    pub fn boolean_status(&self, kind: fmi2StatusKind) -> CallResult<bool> {
+        self.status_query("fmi2GetBooleanStatus", kind, FMI2_TERMINATED, false)
+    }
+
+    /// `fmi2GetStatus(fmi2DoStepStatus)`: steps are synchronous, so always fmi2OK.
+    pub fn status(&self, kind: fmi2StatusKind) -> CallResult<fmi2Status> {
+        self.status_query("fmi2GetStatus", kind, FMI2_DO_STEP_STATUS, FMI2_OK)
+    }
+
+    fn take_state(&mut self, func: &str) -> CallResult<FmuState<M::State>> {
+        match self.model.get_state() {
+            Ok(model) => Ok(FmuState {
+                mode: self.mode,
+                last_successful_time: self.last_successful_time,
+                model,
+            }),
+            Err(e) => Err(self.error(func, e)),
+        }
+    }
+
+    /// `fmi2GetFMUstate`: a new state, or `existing` overwritten.
+    pub fn get_fmu_state(&mut self, existing: fmi2FMUstate) -> CallResult<fmi2FMUstate> {
+        const F: &str = "fmi2GetFMUstate";
+        self.require(F, masks::ANY)?;
+        let s = self.take_state(F)?;
+        if !existing.is_null() {
+            let p = self.known_state(F, existing)?;
+            // SAFETY: a live state of this instance (Box::into_raw, in `states`); the
+            // importer does not use it concurrently.
+            unsafe { *p = s };
+            return Ok(existing);
+        }
+        let ptr = Box::into_raw(Box::new(s)) as fmi2FMUstate;
+        self.states.insert(ptr as usize);
+        Ok(ptr)
+    }
+
+    /// The state behind `ptr`, if this instance created it and it is not freed.
+    fn known_state(&self, func: &str, ptr: fmi2FMUstate) -> CallResult<*mut FmuState<M::State>> {
+        if ptr.is_null() || !self.states.contains(&(ptr as usize)) {
+            return Err(self.error(
+                func,
+                "the FMU state was not created by this instance (or was freed)",
+            ));
+        }
+        Ok(ptr as *mut FmuState<M::State>)
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub fn set_fmu_state(&mut self, ptr: fmi2FMUstate) -> CallResult {
+        const F: &str = "fmi2SetFMUstate";
+        self.require(F, masks::ANY)?;
+        let p = self.known_state(F, ptr)?;
+        // SAFETY: a live state of this instance.
+        let s = unsafe { (*p).clone() };
+        if let Err(e) = self.model.set_state(&s.model) {
+            return Err(self.error(F, e));
+        }
+        self.mode = s.mode;
+        self.last_successful_time = s.last_successful_time;
+        Ok(())
+    }
+
+    /// `fmi2FreeFMUstate`.
+    pub fn free_fmu_state(&mut self, ptr: fmi2FMUstate) -> CallResult {
+        const F: &str = "fmi2FreeFMUstate";
+        self.require(F, masks::ANY)?;
+        if ptr.is_null() {
+            return Ok(());
+        }
+        self.known_state(F, ptr)?;
+        self.states.remove(&(ptr as usize));
+        // SAFETY: created by Box::into_raw here and removed from `states` just now.
+        drop(unsafe { Box::from_raw(ptr as *mut FmuState<M::State>) });
+        Ok(())
+    }
+
+    /// The serialized bytes of a state.
+    pub fn serialize_fmu_state(&self, func: &str, ptr: fmi2FMUstate) -> CallResult<Vec<u8>> {
+        self.require(func, masks::ANY)?;
+        let p = self.known_state(func, ptr)?;
+        // SAFETY: a live state of this instance.
+        let s = unsafe { &*p };
+        let mut w = ByteWriter::new();
+        w.raw(STATE_MAGIC);
+        w.u32(STATE_FORMAT_VERSION);
+        w.str(super::variables::GUID);
+        w.u8(s.mode.code());
+        w.f64(s.last_successful_time);
+        M::serialize(&s.model, &mut w);
+        w.raw(STATE_END);
+        Ok(w.into_bytes())
+    }
+
+    /// `fmi2DeSerializeFMUstate`: a new state from bytes.
+    pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> CallResult<fmi2FMUstate> {
+        const F: &str = "fmi2DeSerializeFMUstate";
+        self.require(F, masks::ANY)?;
+        let state = parse_state::<M>(bytes).map_err(|e| self.error(F, e))?;
+        let ptr = Box::into_raw(Box::new(state)) as fmi2FMUstate;
+        self.states.insert(ptr as usize);
+        Ok(ptr)
+    }
+}
+
+fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String> {
+    let mut r = ByteReader::new(bytes);
+    if r.raw(8, "magic")? != STATE_MAGIC {
+        return Err("not a serialized PkmFlex FMU state (bad magic number)".into());
+    }
+    let version = r.u32("format version")?;
+    if version != STATE_FORMAT_VERSION {
+        return Err(format!(
+            "serialized FMU state format version {version} is not supported (this FMU reads {STATE_FORMAT_VERSION})"
+        ));
+    }
+    let guid = r.str("GUID")?;
+    if guid != super::variables::GUID {
+        return Err(format!(
+            "the FMU state is of GUID {guid}, this FMU is {}",
+            super::variables::GUID
+        ));
+    }
+    let code = r.u8("instance state")?;
+    let mode =
+        Mode::from_code(code).ok_or_else(|| format!("corrupt FMU state: instance state {code}"))?;
+    let last_successful_time = r.f64("last successful time")?;
+    let model = M::deserialize(&mut r)?;
+    if r.raw(4, "end marker")? != STATE_END || r.remaining() != 0 {
+        return Err("corrupt FMU state: bad end marker or trailing bytes".into());
+    }
+    Ok(FmuState {
+        mode,
+        last_successful_time,
+        model,
+    })
+}
+
+impl<M: CoSimModel> Drop for Instance<M> {
+    fn drop(&mut self) {
+        for p in self.states.drain() {
+            // SAFETY: every pointer in `states` came from Box::into_raw and is live.
+            drop(unsafe { Box::from_raw(p as *mut FmuState<M::State>) });
+        }
+    }
+}
+
+/// Calls the logger with "%s" and `msg` as its argument.
+pub fn log_with(
+    callbacks: &fmi2CallbackFunctions,
+    name: &CStr,
+    status: fmi2Status,
+    category: Category,
+    msg: &str,
+) {
+    let Some(logger) = callbacks.logger else {
+        return;
+    };
+    let text = CString::new(msg.replace('\0', " ")).expect("no NUL");
+    let cat = CString::new(category.xml_name()).expect("no NUL");
+    // SAFETY: the logger is the importer's printf-style function; every pointer is a
+    // valid NUL-terminated string for the duration of the call, and the format "%s"
+    // consumes exactly the one string argument.
+    unsafe {
+        logger(
+            callbacks.componentEnvironment,
+            name.as_ptr(),
+            status,
+            cat.as_ptr(),
+            c"%s".as_ptr(),
+            text.as_ptr(),
+        );
+    }
+}
+
+/// Every variable of the table (for the documentation and tests).
+pub fn variables() -> &'static [Variable] {
+    VARIABLES
+}

@@ -1,0 +1,834 @@
+//! The PkmFlex model behind the generic instance: maps the variables of
+//! `modelDescription.xml` to [`MachineParameters`], [`Loads`] and [`Outputs`], builds the
+//! [`MachineModel`] and the [`Simulator`] (at `fmi2ExitInitializationMode`, or on the
+//! first read of a calculated parameter or output in initialization mode), steps it and
+//! serializes its state.
+//!
+//! [`PkmFlex::read`] and [`PkmFlex::write`] match [`Var`] exhaustively: a variable of the
+//! XML that is not served here does not compile.
+//!
+//! Inputs: values set with fmi2SetReal hold until set again; derivatives set with
+//! fmi2SetRealInputDerivatives apply to the next fmi2DoStep only, where the input is
+//! value + derivative·(t − t_comm); after that step the input holds its value at the end
+//! of the step and the derivatives are zero.
+
+use super::bytes::{ByteReader, ByteWriter};
+use super::instance::{CoSimModel, Value};
+use super::variables::{Causality, Start, VARIABLES, Var, VarType, Variable};
+use crate::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
+use crate::error::Error;
+use crate::integrator::{RadauMemory, StepStats};
+use crate::link::shape::Family;
+use crate::link::shape_set::{MAX_MODES, ShapeSet};
+use crate::simulation::outputs::OUTPUT_VALUES;
+use crate::simulation::{MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions};
+
+/// Number of Real inputs (F_theta, F_d, F_tool).
+const INPUTS: usize = 9;
+/// Entries of `link.f_in` / `link.f_out`.
+const FREQUENCIES: usize = MAX_MODES;
+
+/// Every parameter value of an instance, as set through the FMI.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// The physical parameters (shape choices and tip inertia are resolved from the
+    /// fields below when the model is built).
+    pub params: MachineParameters,
+    /// `shape.out_of_plane` (Enumeration value).
+    pub shape_out: i32,
+    /// `shape.in_plane`.
+    pub shape_in: i32,
+    /// `shape.out_of_plane_set`.
+    pub out_set: String,
+    /// `shape.in_plane_set`.
+    pub in_set: String,
+    /// `shape.tip_inertia`.
+    pub tip: i32,
+    /// `shape.J_in`.
+    pub j_in: f64,
+    /// `shape.J_out`.
+    pub j_out: f64,
+    /// `solver.rtol`, `solver.atol`, `solver.max_step`.
+    pub solver: SolverOptions,
+    /// `solver.method`.
+    pub method: i32,
+}
+
+/// Calculated parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Calculated {
+    mass_ratio: f64,
+    f_in: [f64; FREQUENCIES],
+    f_out: [f64; FREQUENCIES],
+}
+
+/// What the model was built from: the configuration and the experiment.
+#[derive(Debug, Clone, PartialEq)]
+struct BuildKey {
+    config: Config,
+    tolerance: Option<f64>,
+    start: f64,
+}
+
+#[derive(Debug, Clone)]
+struct Built {
+    key: BuildKey,
+    sim: Simulator,
+    calc: Calculated,
+}
+
+/// Everything of an instance but its built model (what an FMU state keeps besides the
+/// simulator snapshot).
+#[derive(Debug, Clone)]
+struct Core {
+    config: Config,
+    tolerance: Option<f64>,
+    start: f64,
+    inputs: [f64; INPUTS],
+    derivatives: [f64; INPUTS],
+    outputs: Option<Outputs>,
+}
+
+impl Core {
+    fn key(&self) -> BuildKey {
+        BuildKey {
+            config: self.config.clone(),
+            tolerance: self.tolerance,
+            start: self.start,
+        }
+    }
+}
+
+/// The model's part of an FMU state.
+#[derive(Debug, Clone)]
+pub struct PkmState {
+    core: Core,
+    snapshot: Option<Snapshot>,
+}
+
+/// The PkmFlex model.
+#[derive(Debug, Clone)]
+pub struct PkmFlex {
+    core: Core,
+    built: Option<Built>,
+}
+
+fn enum_item(v: &Variable, value: i32) -> Result<&'static str, String> {
+    let e = v
+        .enumeration()
+        .ok_or_else(|| format!("{} has no enumeration type", v.name))?;
+    e.items
+        .iter()
+        .find(|i| i.value == value)
+        .map(|i| i.name)
+        .ok_or_else(|| {
+            format!(
+                "invalid {} = {value}: not an item of {} ({})",
+                v.name,
+                e.name,
+                e.items
+                    .iter()
+                    .map(|i| format!("{} = {}", i.value, i.name))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+}
+
+fn real(v: &Value) -> f64 {
+    match v {
+        Value::Real(x) => *x,
+        _ => f64::NAN,
+    }
+}
+
+fn int(v: &Value) -> i32 {
+    match v {
+        Value::Integer(x) => *x,
+        _ => i32::MIN,
+    }
+}
+
+fn boolean(v: &Value) -> bool {
+    matches!(v, Value::Boolean(true))
+}
+
+fn string(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        _ => String::new(),
+    }
+}
+
+fn start_value(s: Start) -> Value {
+    match s {
+        Start::Real(x) => Value::Real(x),
+        Start::Integer(x) => Value::Integer(x),
+        Start::Boolean(x) => Value::Boolean(x),
+        Start::String(x) => Value::String(x.to_string()),
+    }
+}
+
+fn loads(a: &[f64; INPUTS]) -> Loads {
+    Loads {
+        f_theta: [a[0], a[1], a[2]],
+        f_d: [a[3], a[4], a[5]],
+        f_tool: [a[6], a[7], a[8]],
+    }
+}
+
+fn msg(e: Error) -> String {
+    e.to_string()
+}
+
+impl Config {
+    /// The machine parameters with the shape choices and tip inertia resolved.
+    pub fn machine_parameters(&self) -> Result<MachineParameters, String> {
+        let mut p = self.params.clone();
+        let by = |name: &str| VARIABLES.iter().find(|v| v.name == name).expect("in XML");
+        let choice = |name: &str, value: i32, set: &str| -> Result<ShapeChoice, String> {
+            if !set.trim().is_empty() {
+                return ShapeSet::parse(set)
+                    .map(ShapeChoice::Set)
+                    .map_err(|e| format!("invalid {name}_set = '{set}': {e}"));
+            }
+            match enum_item(by(name), value)? {
+                "recommended" => Ok(ShapeChoice::Recommended),
+                item => Family::parse(item).map(ShapeChoice::Family).map_err(msg),
+            }
+        };
+        p.out_of_plane = choice("shape.out_of_plane", self.shape_out, &self.out_set)?;
+        p.in_plane = choice("shape.in_plane", self.shape_in, &self.in_set)?;
+        p.tip_inertia = match enum_item(by("shape.tip_inertia"), self.tip)? {
+            "zero" => TipInertia::Zero,
+            "platform" => TipInertia::Platform,
+            _ => TipInertia::Explicit {
+                in_plane: self.j_in,
+                out_of_plane: self.j_out,
+            },
+        };
+        Ok(p)
+    }
+
+    /// The solver options with the method resolved.
+    pub fn solver_options(&self, tolerance: Option<f64>) -> Result<SolverOptions, String> {
+        let by = VARIABLES
+            .iter()
+            .find(|v| v.name == "solver.method")
+            .expect("in XML");
+        let method = match enum_item(by, self.method)? {
+            "radau" => SolverMethod::Radau,
+            _ => SolverMethod::Linearized,
+        };
+        Ok(SolverOptions {
+            method,
+            rtol: tolerance.unwrap_or(self.solver.rtol),
+            ..self.solver
+        })
+    }
+}
+
+impl PkmFlex {
+    /// Reads a variable; outputs and calculated parameters need the built model.
+    fn read(&mut self, var: Var) -> Result<Value, String> {
+        let c = &self.core.config;
+        let p = &c.params;
+        let r = Value::Real;
+        Ok(match var {
+            Var::F_theta(i) => r(self.core.inputs[i]),
+            Var::F_d(i) => r(self.core.inputs[3 + i]),
+            Var::F_tool(i) => r(self.core.inputs[6 + i]),
+            Var::tool_r(i) => r(self.current_outputs()?.tool_r[i]),
+            Var::tool_dr(i) => r(self.current_outputs()?.tool_dr[i]),
+            Var::tool_v(i) => r(self.current_outputs()?.tool_v[i]),
+            Var::tool_a(i) => r(self.current_outputs()?.tool_a[i]),
+            Var::theta(i) => r(self.current_outputs()?.theta[i]),
+            Var::d(i) => r(self.current_outputs()?.d[i]),
+            Var::theta_dot(i) => r(self.current_outputs()?.theta_dot[i]),
+            Var::d_dot(i) => r(self.current_outputs()?.d_dot[i]),
+            Var::phi(i) => r(self.current_outputs()?.phi[i]),
+            Var::platform_r(i) => r(self.current_outputs()?.platform_r[i]),
+            Var::platform_angles(i) => r(self.current_outputs()?.platform_angles[i]),
+            Var::energy_total => r(self.current_outputs()?.energy_total),
+            Var::energy_kinetic => r(self.current_outputs()?.energy_kinetic),
+            Var::energy_potential => r(self.current_outputs()?.energy_potential),
+            Var::link_D_outer => r(p.link.d_outer),
+            Var::link_D_inner => r(p.link.d_inner),
+            Var::link_L => r(p.link.length),
+            Var::link_E => r(p.link.youngs_modulus),
+            Var::link_rho => r(p.link.density),
+            Var::base_R => r(p.geometry.base_radius),
+            Var::platform_R => r(p.geometry.platform_radius),
+            Var::platform_thickness => r(p.geometry.platform_thickness),
+            Var::tool_L => r(p.geometry.tool_length),
+            Var::platform_joint_angle(i) => r(p.geometry.joint_angles[i]),
+            Var::mass_carriage => r(p.masses.carriage),
+            Var::mass_slider => r(p.masses.slider),
+            Var::mass_column => r(p.masses.column),
+            Var::mass_platform => r(p.masses.platform),
+            Var::q0_theta(i) => r(p.q0[i]),
+            Var::q0_d(i) => r(p.q0[3 + i]),
+            Var::modes => Value::Integer(p.modes as i32),
+            Var::shape_out_of_plane => Value::Integer(c.shape_out),
+            Var::shape_in_plane => Value::Integer(c.shape_in),
+            Var::shape_out_of_plane_set => Value::String(c.out_set.clone()),
+            Var::shape_in_plane_set => Value::String(c.in_set.clone()),
+            Var::shape_tip_inertia => Value::Integer(c.tip),
+            Var::shape_J_in => r(c.j_in),
+            Var::shape_J_out => r(c.j_out),
+            Var::damping_zeta => r(p.damping_zeta),
+            Var::gravity => r(p.gravity),
+            Var::servo_enabled => Value::Boolean(p.servo.enabled),
+            Var::servo_Kp_theta => r(p.servo.kp_theta),
+            Var::servo_Kd_theta => r(p.servo.kd_theta),
+            Var::servo_Kp_d => r(p.servo.kp_d),
+            Var::servo_Kd_d => r(p.servo.kd_d),
+            Var::init_static_equilibrium => Value::Boolean(p.static_equilibrium),
+            Var::solver_rtol => r(c.solver.rtol),
+            Var::solver_atol => r(c.solver.atol),
+            Var::solver_max_step => r(c.solver.max_step),
+            Var::solver_method => Value::Integer(c.method),
+            Var::mass_ratio => r(self.built()?.calc.mass_ratio),
+            Var::link_f_in(i) => r(self.built()?.calc.f_in[i]),
+            Var::link_f_out(i) => r(self.built()?.calc.f_out[i]),
+        })
+    }
+
+    /// Writes an input or parameter of config `c` / inputs `inputs`.
+    fn write(c: &mut Config, inputs: &mut [f64; INPUTS], var: Var, v: &Value) {
+        let p = &mut c.params;
+        match var {
+            Var::F_theta(i) => inputs[i] = real(v),
+            Var::F_d(i) => inputs[3 + i] = real(v),
+            Var::F_tool(i) => inputs[6 + i] = real(v),
+            Var::tool_r(_)
+            | Var::tool_dr(_)
+            | Var::tool_v(_)
+            | Var::tool_a(_)
+            | Var::theta(_)
+            | Var::d(_)
+            | Var::theta_dot(_)
+            | Var::d_dot(_)
+            | Var::phi(_)
+            | Var::platform_r(_)
+            | Var::platform_angles(_)
+            | Var::energy_total
+            | Var::energy_kinetic
+            | Var::energy_potential
+            | Var::mass_ratio
+            | Var::link_f_in(_)
+            | Var::link_f_out(_) => {} // refused by the instance (causality)
+            Var::link_D_outer => p.link.d_outer = real(v),
+            Var::link_D_inner => p.link.d_inner = real(v),
+            Var::link_L => {
+                p.link.length = real(v);
+                p.geometry.link_length = real(v);
+            }
+            Var::link_E => p.link.youngs_modulus = real(v),
+            Var::link_rho => p.link.density = real(v),
+            Var::base_R => p.geometry.base_radius = real(v),
+            Var::platform_R => p.geometry.platform_radius = real(v),
+            Var::platform_thickness => p.geometry.platform_thickness = real(v),
+            Var::tool_L => p.geometry.tool_length = real(v),
+            Var::platform_joint_angle(i) => p.geometry.joint_angles[i] = real(v),
+            Var::mass_carriage => p.masses.carriage = real(v),
+            Var::mass_slider => p.masses.slider = real(v),
+            Var::mass_column => p.masses.column = real(v),
+            Var::mass_platform => p.masses.platform = real(v),
+            Var::q0_theta(i) => p.q0[i] = real(v),
+            Var::q0_d(i) => p.q0[3 + i] = real(v),
+            Var::modes => p.modes = int(v).max(0) as usize,
+            Var::shape_out_of_plane => c.shape_out = int(v),
+            Var::shape_in_plane => c.shape_in = int(v),
+            Var::shape_out_of_plane_set => c.out_set = string(v),
+            Var::shape_in_plane_set => c.in_set = string(v),
+            Var::shape_tip_inertia => c.tip = int(v),
+            Var::shape_J_in => c.j_in = real(v),
+            Var::shape_J_out => c.j_out = real(v),
+            Var::damping_zeta => p.damping_zeta = real(v),
+            Var::gravity => p.gravity = real(v),
+            Var::servo_enabled => p.servo.enabled = boolean(v),
+            Var::servo_Kp_theta => p.servo.kp_theta = real(v),
+            Var::servo_Kd_theta => p.servo.kd_theta = real(v),
+            Var::servo_Kp_d => p.servo.kp_d = real(v),
+            Var::servo_Kd_d => p.servo.kd_d = real(v),
+            Var::init_static_equilibrium => p.static_equilibrium = boolean(v),
+            Var::solver_rtol => c.solver.rtol = real(v),
+            Var::solver_atol => c.solver.atol = real(v),
+            Var::solver_max_step => c.solver.max_step = real(v),
+            Var::solver_method => c.method = int(v),
+        }
+    }
+
+    /// The configuration of the XML's start values.
+    pub fn start_config() -> Config {
+        let mut c = Config {
+            params: MachineParameters::default(),
+            shape_out: 0,
+            shape_in: 0,
+            out_set: String::new(),
+            in_set: String::new(),
+            tip: 0,
+            j_in: 0.0,
+            j_out: 0.0,
+            solver: SolverOptions::default(),
+            method: 0,
+        };
+        let mut inputs = [0.0; INPUTS];
+        for v in VARIABLES {
+            if let Some(s) = v.start {
+                Self::write(&mut c, &mut inputs, v.var, &start_value(s));
+            }
+        }
+        c
+    }
+
+    /// Builds model and simulator for the current configuration (if not built yet).
+    fn built(&mut self) -> Result<&mut Built, String> {
+        if self.built.is_none() {
+            self.built = Some(build(self.core.key())?);
+            self.core.outputs = None;
+        }
+        Ok(self.built.as_mut().expect("built"))
+    }
+
+    /// The simulator.
+    pub fn simulator(&mut self) -> Result<&mut Simulator, String> {
+        Ok(&mut self.built()?.sim)
+    }
+
+    /// The outputs at the current time and inputs (computed once per change).
+    fn current_outputs(&mut self) -> Result<Outputs, String> {
+        if let Some(o) = self.core.outputs {
+            return Ok(o);
+        }
+        let l = loads(&self.core.inputs);
+        let sim = &mut self.built()?.sim;
+        sim.set_inputs(l).map_err(msg)?;
+        let o = sim.outputs().map_err(msg)?;
+        self.core.outputs = Some(o);
+        Ok(o)
+    }
+}
+
+fn build(key: BuildKey) -> Result<Built, String> {
+    let params = key.config.machine_parameters()?;
+    let options = key.config.solver_options(key.tolerance)?;
+    let q0 = params.q0;
+    let model = MachineModel::new(params).map_err(msg)?;
+    let hz = |w: Vec<f64>| {
+        let mut f = [0.0; FREQUENCIES];
+        for (k, x) in w.into_iter().take(FREQUENCIES).enumerate() {
+            f[k] = x / (2.0 * std::f64::consts::PI);
+        }
+        f
+    };
+    let calc = Calculated {
+        mass_ratio: model.params.mass_ratio(),
+        f_in: hz(model.shapes.single_in.omegas().map_err(msg)?),
+        f_out: hz(model.shapes.single_out.omegas().map_err(msg)?),
+    };
+    let sim = Simulator::new(model, options, key.start).map_err(|e| match e {
+        Error::Kinematics(m) | Error::Numerical(m) => format!(
+            "the initial pose q0.theta = ({:.6}, {:.6}, {:.6}) rad, q0.d = ({:.6}, {:.6}, {:.6}) m \
+             cannot be assembled: {m}",
+            q0[0], q0[1], q0[2], q0[3], q0[4], q0[5]
+        ),
+        other => other.to_string(),
+    })?;
+    Ok(Built { key, sim, calc })
+}
+
+impl CoSimModel for PkmFlex {
+    type State = PkmState;
+
+    fn new() -> Self {
+        PkmFlex {
+            core: Core {
+                config: Self::start_config(),
+                tolerance: None,
+                start: 0.0,
+                inputs: [0.0; INPUTS],
+                derivatives: [0.0; INPUTS],
+                outputs: None,
+            },
+            built: None,
+        }
+    }
+
+    fn get(&mut self, v: &Variable) -> Result<Value, String> {
+        self.read(v.var)
+    }
+
+    fn check(&self, v: &Variable, value: &Value) -> Result<(), String> {
+        match (v.ty, value) {
+            (VarType::Enumeration, Value::Integer(x)) => enum_item(v, *x).map(|_| ()),
+            (VarType::Integer, Value::Integer(x)) if v.var == Var::modes => {
+                if (1..=MAX_MODES as i32).contains(x) {
+                    Ok(())
+                } else {
+                    Err(format!("invalid modes = {x}: must be in 1..={MAX_MODES}"))
+                }
+            }
+            (VarType::String, Value::String(s)) if !s.trim().is_empty() => ShapeSet::parse(s)
+                .map(|_| ())
+                .map_err(|e| format!("invalid {} = '{s}': {e}", v.name)),
+            _ => Ok(()),
+        }
+    }
+
+    fn set(&mut self, v: &Variable, value: Value) -> Result<(), String> {
+        if v.causality == Causality::Input {
+            Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
+            self.core.outputs = None;
+            return Ok(());
+        }
+        let before = self.core.config.clone();
+        Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
+        if self.core.config != before {
+            self.built = None;
+            self.core.outputs = None;
+        }
+        Ok(())
+    }
+
+    fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
+        let k = match v.var {
+            Var::F_theta(i) => i,
+            Var::F_d(i) => 3 + i,
+            Var::F_tool(i) => 6 + i,
+            _ => return Err(format!("{} is not an input", v.name)),
+        };
+        self.core.derivatives[k] = value;
+        Ok(())
+    }
+
+    fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, _stop: Option<f64>) {
+        self.core.tolerance = tolerance;
+        self.core.start = start;
+        self.built = None;
+        self.core.outputs = None;
+    }
+
+    fn exit_initialization(&mut self) -> Result<String, String> {
+        let b = self.built()?;
+        let m = b.sim.model();
+        Ok(format!(
+            "initialized: r = {:.6}, modes = {}, shapes in-plane {}, out-of-plane {}, {} independent coordinates; solver {:?}",
+            m.params.mass_ratio(),
+            m.params.modes,
+            m.shapes.in_plane_set,
+            m.shapes.out_of_plane_set,
+            m.dofs(),
+            b.sim.options()
+        ))
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> Result<String, String> {
+        let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
+        let sim = self.simulator()?;
+        sim.set_inputs(l).map_err(msg)?;
+        sim.set_input_derivatives(d).map_err(msg)?;
+        let stats: StepStats = sim.step(t, h).map_err(msg)?;
+        let now = sim.inputs();
+        self.core.inputs[..3].copy_from_slice(&now.f_theta);
+        self.core.inputs[3..6].copy_from_slice(&now.f_d);
+        self.core.inputs[6..].copy_from_slice(&now.f_tool);
+        self.core.derivatives = [0.0; INPUTS];
+        self.core.outputs = None;
+        Ok(format!(
+            "fmi2DoStep({t}, {h}): {} steps ({} rejected), {} rhs evaluations, {} Jacobians",
+            stats.steps, stats.rejected, stats.rhs_evals, stats.jac_evals
+        ))
+    }
+
+    fn reset(&mut self) {
+        *self = <Self as CoSimModel>::new();
+    }
+
+    fn get_state(&mut self) -> Result<PkmState, String> {
+        Ok(PkmState {
+            core: self.core.clone(),
+            snapshot: self.built.as_ref().map(|b| b.sim.snapshot()),
+        })
+    }
+
+    fn set_state(&mut self, s: &PkmState) -> Result<(), String> {
+        let key = s.core.key();
+        let mut built = self.built.take().filter(|b| b.key == key);
+        if let Some(snap) = &s.snapshot {
+            let mut b = match built {
+                Some(b) => b,
+                None => build(key)?,
+            };
+            b.sim.restore(snap).map_err(msg)?;
+            built = Some(b);
+        } else {
+            built = None;
+        }
+        self.built = built;
+        self.core = s.core.clone();
+        Ok(())
+    }
+
+    fn serialize(s: &PkmState, w: &mut ByteWriter) {
+        // Parameters by value reference, so that a state can be checked against (and
+        // restored into) a fresh instance.
+        let params: Vec<&Variable> = VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+            .collect();
+        w.len(params.len());
+        let mut probe = PkmFlex::new();
+        probe.core.config = s.core.config.clone();
+        for v in params {
+            w.u32(v.value_reference);
+            match probe.read(v.var).expect("parameters are readable") {
+                Value::Real(x) => {
+                    w.u8(0);
+                    w.f64(x);
+                }
+                Value::Integer(x) => {
+                    w.u8(1);
+                    w.i32(x);
+                }
+                Value::Boolean(x) => {
+                    w.u8(2);
+                    w.bool(x);
+                }
+                Value::String(x) => {
+                    w.u8(3);
+                    w.str(&x);
+                }
+            }
+        }
+        w.bool(s.core.tolerance.is_some());
+        w.f64(s.core.tolerance.unwrap_or(0.0));
+        w.f64(s.core.start);
+        for x in s.core.inputs.iter().chain(&s.core.derivatives) {
+            w.f64(*x);
+        }
+        w.bool(s.snapshot.is_some());
+        if let Some(snap) = &s.snapshot {
+            write_snapshot(snap, w);
+        }
+        w.bool(s.core.outputs.is_some());
+        if let Some(o) = &s.core.outputs {
+            for x in o.to_array() {
+                w.f64(x);
+            }
+        }
+    }
+
+    fn deserialize(r: &mut ByteReader) -> Result<PkmState, String> {
+        let params: Vec<&Variable> = VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+            .collect();
+        let n = r.len("parameter count", 5)?;
+        if n != params.len() {
+            return Err(format!(
+                "incompatible FMU state: {n} parameters, this FMU has {}",
+                params.len()
+            ));
+        }
+        let mut config = PkmFlex::start_config();
+        let mut inputs = [0.0; INPUTS];
+        let model = PkmFlex::new();
+        for v in params {
+            let vr = r.u32("parameter value reference")?;
+            let tag = r.u8("parameter type")?;
+            let value = match tag {
+                0 => Value::Real(r.f64(v.name)?),
+                1 => Value::Integer(r.i32(v.name)?),
+                2 => Value::Boolean(r.bool(v.name)?),
+                3 => Value::String(r.str(v.name)?),
+                t => return Err(format!("corrupt FMU state: parameter type tag {t}")),
+            };
+            let expected = match v.ty {
+                VarType::Real => 0,
+                VarType::Integer | VarType::Enumeration => 1,
+                VarType::Boolean => 2,
+                VarType::String => 3,
+            };
+            if vr != v.value_reference || tag != expected {
+                return Err(format!(
+                    "incompatible FMU state: parameter {vr} (type {tag}) where this FMU has {} = {} ({})",
+                    v.value_reference,
+                    v.name,
+                    v.ty.name()
+                ));
+            }
+            model
+                .check(v, &value)
+                .map_err(|e| format!("FMU state: {e}"))?;
+            Self::write(&mut config, &mut inputs, v.var, &value);
+        }
+        let has_tol = r.bool("tolerance defined")?;
+        let tol = r.f64("tolerance")?;
+        let start = r.f64("start time")?;
+        let mut io = [0.0; 2 * INPUTS];
+        for x in &mut io {
+            *x = r.f64("inputs")?;
+        }
+        let snapshot = if r.bool("has snapshot")? {
+            Some(read_snapshot(r)?)
+        } else {
+            None
+        };
+        let outputs = if r.bool("has outputs")? {
+            let mut a = [0.0; OUTPUT_VALUES];
+            for x in &mut a {
+                *x = r.f64("outputs")?;
+            }
+            Some(Outputs::from_array(&a))
+        } else {
+            None
+        };
+        Ok(PkmState {
+            core: Core {
+                config,
+                tolerance: has_tol.then_some(tol),
+                start,
+                inputs: io[..INPUTS].try_into().expect("9"),
+                derivatives: io[INPUTS..].try_into().expect("9"),
+                outputs,
+            },
+            snapshot,
+        })
+    }
+}
+
+fn write_snapshot(s: &Snapshot, w: &mut ByteWriter) {
+    let st = &s.state;
+    w.f64(st.t);
+    w.f64s(&st.y);
+    for x in st.dep.iter().chain(&st.rigid_dep).chain(&s.inputs) {
+        w.f64(*x);
+    }
+    let m = &s.integrator;
+    w.len(m.dim);
+    for x in [m.h, m.h_old] {
+        w.f64(x);
+    }
+    w.bool(m.first);
+    w.bool(m.reject);
+    for x in [m.faccon, m.h_acc, m.err_acc] {
+        w.f64(x);
+    }
+    w.f64s(&m.cont);
+    w.bool(m.jacobian.is_some());
+    if let Some(j) = &m.jacobian {
+        w.f64s(j);
+    }
+    w.f64(m.jacobian_t);
+    w.f64(m.lu_h);
+    let st = &m.stats;
+    for x in [
+        st.steps,
+        st.accepted,
+        st.rejected,
+        st.rhs_evals,
+        st.jac_evals,
+        st.lu_decomps,
+        st.newton_iters,
+    ] {
+        w.u64(x);
+    }
+}
+
+fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
+    let t = r.f64("time")?;
+    let y = r.f64s("integration variables")?;
+    let dep = r.f64_array::<10>("kinematics warm start")?;
+    let rigid_dep = r.f64_array::<10>("rigid kinematics warm start")?;
+    let inputs = r.f64_array::<9>("snapshot inputs")?;
+    let dim = r.u32("integrator dimension")? as usize;
+    let h = r.f64("h")?;
+    let h_old = r.f64("h_old")?;
+    let first = r.bool("first")?;
+    let reject = r.bool("reject")?;
+    let faccon = r.f64("faccon")?;
+    let h_acc = r.f64("h_acc")?;
+    let err_acc = r.f64("err_acc")?;
+    let cont = r.f64s("collocation polynomial")?;
+    let jacobian = if r.bool("has Jacobian")? {
+        Some(r.f64s("Jacobian")?)
+    } else {
+        None
+    };
+    let jacobian_t = r.f64("Jacobian time")?;
+    let lu_h = r.f64("LU step size")?;
+    let mut c = [0u64; 7];
+    for x in &mut c {
+        *x = r.u64("integrator statistics")?;
+    }
+    Ok(Snapshot {
+        state: MachineState {
+            t,
+            y,
+            dep,
+            rigid_dep,
+        },
+        inputs,
+        integrator: RadauMemory {
+            dim,
+            h,
+            h_old,
+            first,
+            reject,
+            faccon,
+            h_acc,
+            err_acc,
+            cont,
+            jacobian,
+            jacobian_t,
+            lu_h,
+            stats: StepStats {
+                steps: c[0],
+                accepted: c[1],
+                rejected: c[2],
+                rhs_evals: c[3],
+                jac_evals: c[4],
+                lu_decomps: c[5],
+                newton_iters: c[6],
+            },
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn start_values_are_the_model_defaults() {
+        let c = PkmFlex::start_config();
+        let p = c.machine_parameters().unwrap();
+        assert_eq!(p, MachineParameters::default());
+        assert_eq!(c.solver_options(None).unwrap(), SolverOptions::default());
+    }
+
+    #[test]
+    fn every_variable_is_readable_after_initialization() {
+        let mut m = PkmFlex::new();
+        m.exit_initialization().unwrap();
+        for v in VARIABLES {
+            let x = m.get(v).unwrap();
+            if let Value::Real(x) = x {
+                assert!(x.is_finite(), "{}", v.name);
+            }
+        }
+        let f = |m: &mut PkmFlex, name: &str| {
+            real(
+                &m.read(super::super::variables::by_name(name).unwrap().var)
+                    .unwrap(),
+            )
+        };
+        assert!((f(&mut m, "mass_ratio") - 0.3316121508).abs() < 1e-9);
+        // fixed-mass:1,2 at r = 0.33 (README: 176.3 Hz and 1340.0 Hz).
+        assert!((f(&mut m, "link.f_out[1]") - 176.3).abs() < 0.1);
+        assert!((f(&mut m, "link.f_out[2]") - 1340.0).abs() < 0.5);
+        assert_eq!(f(&mut m, "link.f_out[3]"), 0.0);
+    }
+}
