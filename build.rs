@@ -8,6 +8,8 @@
 //! `Var` exhaustively, so a variable of the XML that the code does not serve, or one the
 //! code serves that the XML lacks, is a compile error.
 //!
+//! It also makes the cdylib link its unwinder statically (see `static_unwinder`).
+//!
 //! The build also fails when the XML is inconsistent: duplicate names or value
 //! references, array indices that are not 1..n, an unknown declared type or unit, a
 //! missing start value, or a ModelStructure whose Outputs / InitialUnknowns are not
@@ -79,7 +81,25 @@ fn opt(s: &Option<String>) -> String {
     }
 }
 
+/// Links the unwinder statically (libgcc_eh) instead of libgcc_s.so.1, so that the FMU's
+/// shared library depends on the C runtime only (`ldd`: libc, libm, ld-linux, vdso).
+/// Rust asks for `-lgcc_s`; a linker script of that name in a directory searched first
+/// redirects it to the static archive. Panics are still caught at every FMI entry
+/// point, and no unwinding crosses the library boundary.
+fn static_unwinder() {
+    let os = std::env::var("CARGO_CFG_TARGET_OS").unwrap_or_default();
+    let env = std::env::var("CARGO_CFG_TARGET_ENV").unwrap_or_default();
+    if os != "linux" || env != "gnu" {
+        return;
+    }
+    let dir = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("static-unwinder");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("libgcc_s.so"), "INPUT(-lgcc_eh)\n").unwrap();
+    println!("cargo:rustc-link-search=native={}", dir.display());
+}
+
 fn main() {
+    static_unwinder();
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap());
     let path = manifest.join("modelDescription.xml");
     println!("cargo:rerun-if-changed={}", path.display());

@@ -415,7 +415,16 @@ fn build(key: BuildKey) -> Result<Built, String> {
     let params = key.config.machine_parameters()?;
     let options = key.config.solver_options(key.tolerance)?;
     let q0 = params.q0;
-    let model = MachineModel::new(params).map_err(msg)?;
+    // A kinematic failure while building means q0 cannot be assembled: say so.
+    let pose = |e: Error| match e {
+        Error::Kinematics(m) => format!(
+            "the initial pose q0.theta = ({:.6}, {:.6}, {:.6}) rad, q0.d = ({:.6}, {:.6}, {:.6}) m \
+             cannot be assembled: {m}",
+            q0[0], q0[1], q0[2], q0[3], q0[4], q0[5]
+        ),
+        other => other.to_string(),
+    };
+    let model = MachineModel::new(params).map_err(pose)?;
     let hz = |w: Vec<f64>| {
         let mut f = [0.0; FREQUENCIES];
         for (k, x) in w.into_iter().take(FREQUENCIES).enumerate() {
@@ -428,14 +437,7 @@ fn build(key: BuildKey) -> Result<Built, String> {
         f_in: hz(model.shapes.single_in.omegas().map_err(msg)?),
         f_out: hz(model.shapes.single_out.omegas().map_err(msg)?),
     };
-    let sim = Simulator::new(model, options, key.start).map_err(|e| match e {
-        Error::Kinematics(m) | Error::Numerical(m) => format!(
-            "the initial pose q0.theta = ({:.6}, {:.6}, {:.6}) rad, q0.d = ({:.6}, {:.6}, {:.6}) m \
-             cannot be assembled: {m}",
-            q0[0], q0[1], q0[2], q0[3], q0[4], q0[5]
-        ),
-        other => other.to_string(),
-    })?;
+    let sim = Simulator::new(model, options, key.start).map_err(pose)?;
     Ok(Built { key, sim, calc })
 }
 
