@@ -44,6 +44,9 @@ commands:
       this executable's target/release) from the cdylib (default
       target/release/libpkm_flex.so: run `cargo build --release` first), with
       documentation/index.html and a plot of the default experiment.
+  plot-tooltip --csv FILE --out PNG [--label TEXT]
+      PNG of the elastic tooltip response tool.dr - tool.dr(0) from a CSV with the
+      columns time, tool.dr[1], tool.dr[2], tool.dr[3] (e.g. written from fmpy).
   help
       this text.
 
@@ -70,6 +73,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
+        "plot-tooltip" => fmu::plot_tooltip_cmd(Args::parse(rest, &[])?),
         "package-fmu" => fmu::package_fmu_cmd(Args::parse(rest, &["--no-plot"])?),
         other => Err(Error::parameter(
             "command",
