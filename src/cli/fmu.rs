@@ -111,3 +111,99 @@ pub fn plot_tooltip_cmd(mut args: Args) -> Result<String> {
     write_png(&out, &charts, 1, (1100, 330))?;
     Ok(format!("wrote {}\n", out.display()))
 }
+
+/// `pkm bench-fmu [--stop S] [--repeat N]`: the cost of `fmi2DoStep` through the C API
+/// (the exported functions, called as an importer would) at h = 1e-5 and 1e-4, running
+/// the paper's impulse from t = 0 to `stop` (default 0.02 s), best of `repeat` (3).
+pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
+    use crate::fmi::api::*;
+    use crate::fmi::types::*;
+    use crate::fmi::variables::{GUID, by_name};
+    let stop = args.take_f64("--stop")?.unwrap_or(0.02);
+    let repeat = args.take::<usize>("--repeat")?.unwrap_or(3).max(1);
+    args.finish()?;
+    let vr = |n: &str| by_name(n).map(|v| v.value_reference).expect("variable");
+    let tool = [vr("F_tool[1]"), vr("F_tool[2]"), vr("F_tool[3]")];
+    let dr = [vr("tool.dr[1]"), vr("tool.dr[2]"), vr("tool.dr[3]")];
+    let callbacks = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let guid = std::ffi::CString::new(GUID).expect("GUID");
+    let ok = |s: fmi2Status, what: &str| {
+        if s == FMI2_OK {
+            Ok(())
+        } else {
+            Err(Error::Integrator(format!(
+                "{what} returned {}",
+                status_name(s)
+            )))
+        }
+    };
+    let mut out = format!(
+        "fmi2DoStep through the C API: the paper's impulse (1, 1, 10) N at 10 ms, 0 to {stop} s, \
+         fmi2SetReal(F_tool) + fmi2DoStep + fmi2GetReal(tool.dr) per step, best of {repeat}\n"
+    );
+    for h in [1e-5, 1e-4] {
+        let n = (stop / h).round() as usize;
+        let mut best = (f64::INFINITY, f64::INFINITY);
+        for _ in 0..repeat {
+            // SAFETY: the FMI calling sequence on an instance created here.
+            unsafe {
+                let c = fmi2Instantiate(
+                    c"bench".as_ptr(),
+                    FMI2_CO_SIMULATION,
+                    guid.as_ptr(),
+                    std::ptr::null(),
+                    &callbacks,
+                    FMI2_FALSE,
+                    FMI2_FALSE,
+                );
+                if c.is_null() {
+                    return Err(Error::Integrator("fmi2Instantiate returned NULL".into()));
+                }
+                ok(
+                    fmi2SetupExperiment(c, FMI2_TRUE, 1e-6, 0.0, FMI2_FALSE, 0.0),
+                    "setup",
+                )?;
+                ok(fmi2EnterInitializationMode(c), "enter")?;
+                ok(fmi2ExitInitializationMode(c), "exit")?;
+                let mut step_time = 0.0;
+                let mut y = [0.0; 3];
+                let total = std::time::Instant::now();
+                for k in 0..n {
+                    let t = k as f64 * h;
+                    let on = (0.01 - 1e-12..0.0101 - 1e-12).contains(&t);
+                    let f = if on { [1.0, 1.0, 10.0] } else { [0.0; 3] };
+                    ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
+                    let s = std::time::Instant::now();
+                    ok(
+                        fmi2DoStep(c, t, (k + 1) as f64 * h - t, FMI2_TRUE),
+                        "fmi2DoStep",
+                    )?;
+                    step_time += s.elapsed().as_secs_f64();
+                    ok(
+                        fmi2GetReal(c, dr.as_ptr(), 3, y.as_mut_ptr()),
+                        "fmi2GetReal",
+                    )?;
+                }
+                let wall = total.elapsed().as_secs_f64();
+                fmi2FreeInstance(c);
+                if wall < best.1 {
+                    best = (step_time, wall);
+                }
+            }
+        }
+        out += &format!(
+            "  h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
+             simulated ({:.3}x real time)\n",
+            best.0 / n as f64 * 1e6,
+            best.1,
+            stop / best.1
+        );
+    }
+    Ok(out)
+}

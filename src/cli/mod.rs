@@ -47,6 +47,9 @@ commands:
   plot-tooltip --csv FILE --out PNG [--label TEXT]
       PNG of the elastic tooltip response tool.dr - tool.dr(0) from a CSV with the
       columns time, tool.dr[1], tool.dr[2], tool.dr[3] (e.g. written from fmpy).
+  bench-fmu [--stop S] [--repeat N]
+      cost of fmi2DoStep through the C API at h = 1e-5 and 1e-4 (the paper's impulse,
+      0 to S = 0.02 s, best of N = 3).
   help
       this text.
 
@@ -74,6 +77,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         "plot-tooltip" => fmu::plot_tooltip_cmd(Args::parse(rest, &[])?),
+        "bench-fmu" => fmu::bench_fmu_cmd(Args::parse(rest, &[])?),
         "package-fmu" => fmu::package_fmu_cmd(Args::parse(rest, &["--no-plot"])?),
         other => Err(Error::parameter(
             "command",
