@@ -118,21 +118,13 @@ pub fn plot_tooltip_cmd(mut args: Args) -> Result<String> {
 pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     use crate::fmi::api::*;
     use crate::fmi::types::*;
-    use crate::fmi::variables::{GUID, by_name};
+    use crate::fmi::variables::by_name;
     let stop = args.take_f64("--stop")?.unwrap_or(0.02);
     let repeat = args.take::<usize>("--repeat")?.unwrap_or(3).max(1);
     args.finish()?;
     let vr = |n: &str| by_name(n).map(|v| v.value_reference).expect("variable");
     let tool = [vr("F_tool[1]"), vr("F_tool[2]"), vr("F_tool[3]")];
     let dr = [vr("tool.dr[1]"), vr("tool.dr[2]"), vr("tool.dr[3]")];
-    let callbacks = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
-    let guid = std::ffi::CString::new(GUID).expect("GUID");
     let ok = |s: fmi2Status, what: &str| {
         if s == FMI2_OK {
             Ok(())
@@ -153,15 +145,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
         for _ in 0..repeat {
             // SAFETY: the FMI calling sequence on an instance created here.
             unsafe {
-                let c = fmi2Instantiate(
-                    c"bench".as_ptr(),
-                    FMI2_CO_SIMULATION,
-                    guid.as_ptr(),
-                    std::ptr::null(),
-                    &callbacks,
-                    FMI2_FALSE,
-                    FMI2_FALSE,
-                );
+                let c = instantiate_silent(c"bench");
                 if c.is_null() {
                     return Err(Error::Integrator("fmi2Instantiate returned NULL".into()));
                 }

@@ -557,7 +557,9 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         if state.is_null() {
             return Err(null_arg(inst, F, "FMUstate"));
         }
-        let s = inst.deserialize_fmu_state(bytes)?;
+        // SAFETY: a valid pointer to an fmi2FMUstate (NULL or one to reuse).
+        let existing = unsafe { *state };
+        let s = inst.deserialize_fmu_state(bytes, existing)?;
         // SAFETY: a valid pointer.
         unsafe { *state = s };
         Ok(())
@@ -723,6 +725,25 @@ pub extern "C" fn fmi2GetStringStatus(
     })
 }
 
+/// `fmi2Instantiate` of a Co-Simulation instance with this FMU's GUID and no callbacks,
+/// for in-process callers (the benchmark, tests). NULL on failure.
+pub fn instantiate_silent(name: &CStr) -> fmi2Component {
+    let callbacks = fmi2CallbackFunctions::silent();
+    let guid = std::ffi::CString::new(GUID).expect("GUID has no NUL");
+    // SAFETY: valid strings and callbacks; the FMU copies them.
+    unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            std::ptr::null(),
+            &callbacks,
+            FMI2_FALSE,
+            FMI2_FALSE,
+        )
+    }
+}
+
 /// The instance state of a component (for tests).
 pub fn mode_of(c: fmi2Component) -> Option<Mode> {
     if c.is_null() || !live(c) {
@@ -738,4 +759,75 @@ pub fn version() -> &'static str {
     unsafe { CStr::from_ptr(fmi2GetVersion()) }
         .to_str()
         .unwrap_or("2.0")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn instantiate() -> fmi2Component {
+        instantiate_silent(c"t")
+    }
+
+    #[test]
+    fn a_panic_is_caught_at_the_boundary_and_the_instance_can_be_reset() {
+        let c = instantiate();
+        assert!(!c.is_null());
+        let s = with(c, "fmi2Test", |_| panic!("boom 100%s"));
+        assert_eq!(s, FMI2_ERROR);
+        assert_eq!(mode_of(c), Some(Mode::Error));
+        assert_eq!(fmi2Reset(c), FMI2_OK);
+        assert_eq!(mode_of(c), Some(Mode::Instantiated));
+        // SAFETY: a live instance, then a freed one (refused, not used).
+        unsafe { fmi2FreeInstance(c) };
+        assert_eq!(mode_of(c), None);
+        assert_eq!(fmi2DoStep(c, 0.0, 1e-5, FMI2_TRUE), FMI2_ERROR);
+        assert_eq!(fmi2Reset(std::ptr::null_mut()), FMI2_ERROR);
+        unsafe { fmi2FreeInstance(c) };
+    }
+
+    #[test]
+    fn instantiate_refuses_model_exchange_null_callbacks_and_a_wrong_guid() {
+        let guid = std::ffi::CString::new(GUID).unwrap();
+        // SAFETY: valid or NULL arguments, as an importer may pass them.
+        unsafe {
+            assert!(
+                fmi2Instantiate(
+                    c"t".as_ptr(),
+                    FMI2_CO_SIMULATION,
+                    guid.as_ptr(),
+                    std::ptr::null(),
+                    std::ptr::null(),
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            let cb = fmi2CallbackFunctions::silent();
+            assert!(
+                fmi2Instantiate(
+                    c"t".as_ptr(),
+                    FMI2_MODEL_EXCHANGE,
+                    guid.as_ptr(),
+                    std::ptr::null(),
+                    &cb,
+                    0,
+                    0
+                )
+                .is_null()
+            );
+            assert!(
+                fmi2Instantiate(
+                    c"t".as_ptr(),
+                    FMI2_CO_SIMULATION,
+                    c"{x}".as_ptr(),
+                    std::ptr::null(),
+                    &cb,
+                    0,
+                    0
+                )
+                .is_null()
+            );
+        }
+    }
 }

@@ -678,11 +678,21 @@ impl<M: CoSimModel> Instance<M> {
         Ok(w.into_bytes())
     }
 
-    /// `fmi2DeSerializeFMUstate`: a new state from bytes.
-    pub fn deserialize_fmu_state(&mut self, bytes: &[u8]) -> CallResult<fmi2FMUstate> {
+    /// `fmi2DeSerializeFMUstate`: a state from bytes, in `existing` if that is one of
+    /// this instance's states, else a new one.
+    pub fn deserialize_fmu_state(
+        &mut self,
+        bytes: &[u8],
+        existing: fmi2FMUstate,
+    ) -> CallResult<fmi2FMUstate> {
         const F: &str = "fmi2DeSerializeFMUstate";
         self.require(F, masks::ANY)?;
         let state = parse_state::<M>(bytes).map_err(|e| self.error(F, e))?;
+        if !existing.is_null() && self.states.contains(&(existing as usize)) {
+            // SAFETY: a live state of this instance.
+            unsafe { *(existing as *mut FmuState<M::State>) = state };
+            return Ok(existing);
+        }
         let ptr = Box::into_raw(Box::new(state)) as fmi2FMUstate;
         self.states.insert(ptr as usize);
         Ok(ptr)

@@ -101,6 +101,19 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
+impl fmi2CallbackFunctions {
+    /// No callbacks at all (no logging): for in-process callers such as the benchmark.
+    pub const fn silent() -> Self {
+        fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        }
+    }
+}
+
 /// `fmi2GetTypesPlatform()`.
 pub const TYPES_PLATFORM: &std::ffi::CStr = c"default";
 /// `fmi2GetVersion()`.
