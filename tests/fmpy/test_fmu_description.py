@@ -1,4 +1,5 @@
 """fmpy validate reports nothing; fmpy info lists the variables of FMU.md."""
+import pathlib
 import subprocess
 import sys
 
@@ -72,3 +73,30 @@ def test_fmpy_info_lists_the_variables_of_fmu_md():
         == (0.0, 0.05, 1e-5, 1e-6)
     assert [c.name for c in md.logCategories] == ["logEvents", "logStatusWarning", "logStatusError",
                                               "logAll"]
+
+
+def test_archive_layout_documentation_and_self_contained_binary():
+    import html
+    import re
+    import zipfile
+
+    from pkmfmu import ROOT, tmpdir
+
+    with zipfile.ZipFile(require_fmu()) as z:
+        names = z.namelist()
+        assert {"modelDescription.xml", "binaries/linux64/PkmFlex.so",
+                "documentation/index.html", "documentation/tooltip.png"} <= set(names)
+        assert z.read("modelDescription.xml") == (ROOT / "modelDescription.xml").read_bytes()
+        doc = html.unescape(z.read("documentation/index.html").decode())
+        md = read_model_description(str(require_fmu()))
+        for v in md.modelVariables:
+            assert f"<code>{v.name}</code>" in doc, v.name
+        assert '<img src="tooltip.png"' in doc
+        assert z.read("documentation/tooltip.png")[:8] == b"\x89PNG\r\n\x1a\n"
+        so = pathlib.Path(tmpdir()) / "PkmFlex.so"
+        so.write_bytes(z.read("binaries/linux64/PkmFlex.so"))
+    libs = subprocess.run(["ldd", str(so)], capture_output=True, text=True, check=True).stdout
+    needed = [line.split()[0] for line in libs.strip().splitlines()]
+    print("ldd PkmFlex.so:", needed)
+    for lib in needed:
+        assert re.match(r"(linux-vdso\.so|libc\.so|libm\.so|/lib64/ld-linux)", lib), lib
