@@ -196,6 +196,7 @@ pub struct Instance<M: CoSimModel> {
     mode: Mode,
     model: M,
     start_time: f64,
+    stop_time: Option<f64>,
     last_successful_time: f64,
     strings: Vec<CString>,
     states: HashSet<usize>,
@@ -230,6 +231,7 @@ impl<M: CoSimModel> Instance<M> {
             mode: Instantiated,
             model: M::new(),
             start_time: 0.0,
+            stop_time: None,
             last_successful_time: 0.0,
             strings: Vec::new(),
             states: HashSet::new(),
@@ -354,6 +356,7 @@ impl<M: CoSimModel> Instance<M> {
         }
         self.model.setup_experiment(tolerance, start, stop);
         self.start_time = start;
+        self.stop_time = stop;
         self.last_successful_time = start;
         Ok(())
     }
@@ -394,6 +397,7 @@ impl<M: CoSimModel> Instance<M> {
         self.model.reset();
         self.mode = Instantiated;
         self.start_time = 0.0;
+        self.stop_time = None;
         self.last_successful_time = 0.0;
         self.log(FMI2_OK, Category::Events, "reset to the start values");
         Ok(())
@@ -548,6 +552,16 @@ impl<M: CoSimModel> Instance<M> {
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         const F: &str = "fmi2DoStep";
         self.require(F, masks::STEP)?;
+        if let Some(stop) = self.stop_time
+            && t + h > stop + 1e-9 * stop.abs().max(1.0)
+        {
+            return Err(self.error(
+                F,
+                format!(
+                    "a step from {t} by {h} would pass the stopTime {stop} of fmi2SetupExperiment"
+                ),
+            ));
+        }
         match self.model.do_step(t, h) {
             Ok(msg) => {
                 self.last_successful_time = t + h;

@@ -54,6 +54,12 @@ def test_illegal_call_sequences():
     f.reset()
     drv.init()
     f.doStep(0.0, 1e-5)
+    f.reset()
+    f.setupExperiment(startTime=0.0, stopTime=2e-5)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    f.doStep(0.0, 2e-5)
+    refused(drv, lambda: f.doStep(2e-5, 1e-5), "stopTime")
     drv.free()
 
 
