@@ -34,9 +34,9 @@ fn paper_experiment_agrees_with_tight_radau_within_1e_3_of_the_peak() {
     let mut peak = 0.0f64;
     let mut err = 0.0f64;
     for (r, f) in reference.outputs.iter().zip(&fast.outputs) {
-        for k in 0..3 {
-            peak = peak.max((r.tool_dr[k] - d0[k]).abs());
-            err = err.max((r.tool_dr[k] - f.tool_dr[k]).abs());
+        for ((a, b), z) in r.tool_dr.iter().zip(&f.tool_dr).zip(&d0) {
+            peak = peak.max((a - z).abs());
+            err = err.max((a - b).abs());
         }
     }
     eprintln!(

@@ -4,6 +4,7 @@ pub mod args;
 mod bench;
 mod bench_linearized;
 mod fe;
+mod fmu;
 mod link;
 mod machine;
 
@@ -70,6 +71,17 @@ commands:
       milling-like load (F_tool at 400 Hz tooth passing, 1 s; p = 6: 0.1 s) at p = 2
       and 6, real-time factors and errors against Radau at rtol 1e-10; and the range
       of the linearized method (slider force against error and indicator).
+  package-fmu [--lib PATH] [--out PATH] [--no-plot]
+      writes the FMI 2.0 Co-Simulation FMU (default target/fmu/PkmFlex.fmu next to
+      this executable's target/release) from the cdylib (default
+      target/release/libpkm_flex.so: run `cargo build --release` first), with
+      documentation/index.html and a plot of the default experiment.
+  plot-tooltip --csv FILE --out PNG [--label TEXT]
+      PNG of the elastic tooltip response tool.dr - tool.dr(0) from a CSV with the
+      columns time, tool.dr[1], tool.dr[2], tool.dr[3] (e.g. written from fmpy).
+  bench-fmu [--stop S] [--repeat N]
+      cost of fmi2DoStep through the C API at h = 1e-5 and 1e-4 (the paper's impulse,
+      0 to S = 0.02 s, best of N = 3).
   help
       this text.
 
@@ -104,6 +116,9 @@ pub fn run(argv: &[String]) -> Result<String> {
         "fe-modes" => fe::fe_modes_cmd(Args::parse(rest, &flags)?),
         "fe-convergence" => fe::fe_convergence_cmd(Args::parse(rest, &flags)?),
         "shape-study" => fe::shape_study_cmd(Args::parse(rest, &flags)?),
+        "plot-tooltip" => fmu::plot_tooltip_cmd(Args::parse(rest, &[])?),
+        "bench-fmu" => fmu::bench_fmu_cmd(Args::parse(rest, &[])?),
+        "package-fmu" => fmu::package_fmu_cmd(Args::parse(rest, &["--no-plot"])?),
         other => Err(Error::parameter(
             "command",
             format!("'{other}'"),

@@ -90,7 +90,7 @@ impl Plant for MachinePlant<'_> {
         )?;
         self.model.rigid.forward(&q[..ACTUATED], self.rigid)?;
         let o = Outputs::compute(self.model, &q, u, self.dep, self.rigid, &motion, self.ws)?;
-        out.copy_from_slice(&o.kinematic_vec());
+        out.copy_from_slice(&o.to_array()[..KINEMATIC_OUTPUTS]);
         dy[..n].copy_from_slice(u);
         dy[n..].copy_from_slice(&u_dot);
         Ok(())

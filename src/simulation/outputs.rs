@@ -40,18 +40,14 @@ pub struct Outputs {
     pub energy_total: f64,
 }
 
-/// Number of outputs besides the three energies (the linear output map of the
-/// linearized method).
-pub const KINEMATIC_OUTPUTS: usize = 33;
-
-fn arr(v: Vector3<f64>) -> [f64; 3] {
-    [v.x, v.y, v.z]
-}
+/// Number of values in [`Outputs::to_array`].
+pub const OUTPUT_VALUES: usize = 36;
 
 impl Outputs {
-    /// The kinematic outputs (all but the energies) as a vector, in declaration order.
-    pub fn kinematic_vec(&self) -> [f64; KINEMATIC_OUTPUTS] {
-        let mut v = [0.0; KINEMATIC_OUTPUTS];
+    /// Every value in FMU.md order: tool.r, tool.dr, tool.v, tool.a, theta, d, theta_dot,
+    /// d_dot, phi, platform.r, platform.angles, energy.total, energy.kinetic,
+    /// energy.potential.
+    pub fn to_array(&self) -> [f64; OUTPUT_VALUES] {
         let groups = [
             self.tool_r,
             self.tool_dr,
@@ -64,16 +60,22 @@ impl Outputs {
             self.phi,
             self.platform_r,
             self.platform_angles,
+            [
+                self.energy_total,
+                self.energy_kinetic,
+                self.energy_potential,
+            ],
         ];
-        for (g, vals) in groups.iter().enumerate() {
-            v[3 * g..3 * g + 3].copy_from_slice(vals);
+        let mut a = [0.0; OUTPUT_VALUES];
+        for (k, g) in groups.iter().enumerate() {
+            a[3 * k..3 * k + 3].copy_from_slice(g);
         }
-        v
+        a
     }
 
-    /// Outputs from the kinematic vector and the three energies (kinetic, potential).
-    pub fn from_kinematic_vec(v: &[f64], kinetic: f64, potential: f64) -> Outputs {
-        let g = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+    /// The inverse of [`Outputs::to_array`].
+    pub fn from_array(a: &[f64; OUTPUT_VALUES]) -> Outputs {
+        let g = |k: usize| [a[3 * k], a[3 * k + 1], a[3 * k + 2]];
         Outputs {
             tool_r: g(0),
             tool_dr: g(1),
@@ -86,10 +88,31 @@ impl Outputs {
             phi: g(8),
             platform_r: g(9),
             platform_angles: g(10),
-            energy_kinetic: kinetic,
-            energy_potential: potential,
-            energy_total: kinetic + potential,
+            energy_total: a[33],
+            energy_kinetic: a[34],
+            energy_potential: a[35],
         }
+    }
+}
+
+/// Number of outputs besides the three energies, the first entries of
+/// [`Outputs::to_array`] (the linear output map of the linearized method).
+pub const KINEMATIC_OUTPUTS: usize = OUTPUT_VALUES - 3;
+
+fn arr(v: Vector3<f64>) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl Outputs {
+    /// Outputs from the kinematic values (the first [`KINEMATIC_OUTPUTS`] of
+    /// [`Outputs::to_array`]) and the kinetic and potential energies.
+    pub fn from_kinematic(v: &[f64], kinetic: f64, potential: f64) -> Outputs {
+        let mut a = [0.0; OUTPUT_VALUES];
+        a[..KINEMATIC_OUTPUTS].copy_from_slice(&v[..KINEMATIC_OUTPUTS]);
+        a[KINEMATIC_OUTPUTS] = kinetic + potential;
+        a[KINEMATIC_OUTPUTS + 1] = kinetic;
+        a[KINEMATIC_OUTPUTS + 2] = potential;
+        Outputs::from_array(&a)
     }
 
     /// Outputs at (q, u) with the solved dependent state of the flexible and the rigid

@@ -475,7 +475,7 @@ impl Simulator {
             let w = self.inputs.at(self.state.t).to_array();
             lin.stepper.outputs(&self.state.y, &w, &mut v)?;
             let (ke, pe) = lin.energy.energies(&q, &u);
-            return Ok(Outputs::from_kinematic_vec(&v, ke, pe));
+            return Ok(Outputs::from_kinematic(&v, ke, pe));
         }
         let n = self.model.dofs();
         let mut dep = unpack(&self.state.dep);
