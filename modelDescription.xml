@@ -520,6 +520,10 @@
     <ScalarVariable name="link.f_out[6]" valueReference="99" description="Single-link natural frequency 6, out-of-plane shape set with the tip load (0 beyond modes)" causality="calculatedParameter" variability="fixed">
       <Real unit="Hz"/>
     </ScalarVariable>
+    <!-- 101 -->
+    <ScalarVariable name="solver.refresh_distance" valueReference="100" description="linearized method: re-linearise when a coordinate (m, rad) has moved this far from the linearisation point; the error scales with it" causality="parameter" variability="fixed">
+      <Real unit="m" start="1e-05" min="1e-09"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

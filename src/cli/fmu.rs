@@ -139,55 +139,59 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
         "fmi2DoStep through the C API: the paper's impulse (1, 1, 10) N at 10 ms, 0 to {stop} s, \
          fmi2SetReal(F_tool) + fmi2DoStep + fmi2GetReal(tool.dr) per step, best of {repeat}\n"
     );
-    for h in [1e-5, 1e-4] {
-        let n = (stop / h).round() as usize;
-        let mut best = (f64::INFINITY, f64::INFINITY);
-        for _ in 0..repeat {
-            // SAFETY: the FMI calling sequence on an instance created here.
-            unsafe {
-                let c = instantiate_silent(c"bench");
-                if c.is_null() {
-                    return Err(Error::Integrator("fmi2Instantiate returned NULL".into()));
-                }
-                ok(
-                    fmi2SetupExperiment(c, FMI2_TRUE, 1e-6, 0.0, FMI2_FALSE, 0.0),
-                    "setup",
-                )?;
-                ok(fmi2EnterInitializationMode(c), "enter")?;
-                ok(fmi2ExitInitializationMode(c), "exit")?;
-                let mut step_time = 0.0;
-                let mut y = [0.0; 3];
-                let total = std::time::Instant::now();
-                for k in 0..n {
-                    let t = k as f64 * h;
-                    let on = (0.01 - 1e-12..0.0101 - 1e-12).contains(&t);
-                    let f = if on { [1.0, 1.0, 10.0] } else { [0.0; 3] };
-                    ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
-                    let s = std::time::Instant::now();
+    let method_vr = vr("solver.method");
+    for (method, method_name) in [(1, "radau"), (2, "linearized")] {
+        for h in [1e-5, 1e-4] {
+            let n = (stop / h).round() as usize;
+            let mut best = (f64::INFINITY, f64::INFINITY);
+            for _ in 0..repeat {
+                // SAFETY: the FMI calling sequence on an instance created here.
+                unsafe {
+                    let c = instantiate_silent(c"bench");
+                    if c.is_null() {
+                        return Err(Error::Integrator("fmi2Instantiate returned NULL".into()));
+                    }
                     ok(
-                        fmi2DoStep(c, t, (k + 1) as f64 * h - t, FMI2_TRUE),
-                        "fmi2DoStep",
+                        fmi2SetupExperiment(c, FMI2_TRUE, 1e-6, 0.0, FMI2_FALSE, 0.0),
+                        "setup",
                     )?;
-                    step_time += s.elapsed().as_secs_f64();
-                    ok(
-                        fmi2GetReal(c, dr.as_ptr(), 3, y.as_mut_ptr()),
-                        "fmi2GetReal",
-                    )?;
-                }
-                let wall = total.elapsed().as_secs_f64();
-                fmi2FreeInstance(c);
-                if wall < best.1 {
-                    best = (step_time, wall);
+                    ok(fmi2EnterInitializationMode(c), "enter")?;
+                    ok(fmi2SetInteger(c, &method_vr, 1, &method), "solver.method")?;
+                    ok(fmi2ExitInitializationMode(c), "exit")?;
+                    let mut step_time = 0.0;
+                    let mut y = [0.0; 3];
+                    let total = std::time::Instant::now();
+                    for k in 0..n {
+                        let t = k as f64 * h;
+                        let on = (0.01 - 1e-12..0.0101 - 1e-12).contains(&t);
+                        let f = if on { [1.0, 1.0, 10.0] } else { [0.0; 3] };
+                        ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
+                        let s = std::time::Instant::now();
+                        ok(
+                            fmi2DoStep(c, t, (k + 1) as f64 * h - t, FMI2_TRUE),
+                            "fmi2DoStep",
+                        )?;
+                        step_time += s.elapsed().as_secs_f64();
+                        ok(
+                            fmi2GetReal(c, dr.as_ptr(), 3, y.as_mut_ptr()),
+                            "fmi2GetReal",
+                        )?;
+                    }
+                    let wall = total.elapsed().as_secs_f64();
+                    fmi2FreeInstance(c);
+                    if wall < best.1 {
+                        best = (step_time, wall);
+                    }
                 }
             }
-        }
-        out += &format!(
-            "  h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
+            out += &format!(
+                "  {method_name:<10} h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
              simulated ({:.3}x real time)\n",
-            best.0 / n as f64 * 1e6,
-            best.1,
-            stop / best.1
-        );
+                best.0 / n as f64 * 1e6,
+                best.1,
+                stop / best.1
+            );
+        }
     }
     Ok(out)
 }

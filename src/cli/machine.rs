@@ -139,6 +139,9 @@ fn solver_options(args: &mut Args) -> Result<SolverOptions> {
     if let Some(v) = args.take_f64("--max-step")? {
         s.max_step = v;
     }
+    if let Some(v) = args.take_f64("--refresh-distance")? {
+        s.linearized.refresh_distance = v;
+    }
     if let Some(m) = args.take::<String>("--method")? {
         s.method = match m.as_str() {
             "radau" => SolverMethod::Radau,

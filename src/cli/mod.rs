@@ -35,7 +35,8 @@ commands:
       equilibrium), actuators locked and with the servo, with each mode's kind.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
-           [--method radau|linearized] [--rtol X] [--atol X] [--max-step S]
+           [--method radau|linearized] [--refresh-distance D] [--rtol X] [--atol X]
+           [--max-step S]
            [--stop S] [--step S] [--pulse-width S]
            --out DIR
       the paper's experiment: impulse (1, 1, 10) N at the tooltip at t = 0.01 s

@@ -295,6 +295,7 @@ impl PkmFlex {
             Var::solver_atol => r(c.solver.atol),
             Var::solver_max_step => r(c.solver.max_step),
             Var::solver_method => Value::Integer(c.method),
+            Var::solver_refresh_distance => r(c.solver.linearized.refresh_distance),
             Var::mass_ratio => r(self.built()?.calc.mass_ratio),
             Var::link_f_in(i) => r(self.built()?.calc.f_in[i]),
             Var::link_f_out(i) => r(self.built()?.calc.f_out[i]),
@@ -364,6 +365,7 @@ impl PkmFlex {
             Var::solver_atol => c.solver.atol = real(v),
             Var::solver_max_step => c.solver.max_step = real(v),
             Var::solver_method => c.method = int(v),
+            Var::solver_refresh_distance => c.solver.linearized.refresh_distance = real(v),
         }
     }
 
@@ -793,6 +795,7 @@ fn write_linear_state(l: &LinearState, w: &mut ByteWriter) {
     }
     w.f64(c.last_residual);
     w.u64(c.since_check);
+    w.u64(c.window_linearizations);
     let e = &l.energy;
     for v in [&e.q, &e.mass, &e.stiffness, &e.force] {
         w.f64s(v);
@@ -850,6 +853,7 @@ fn read_linear_state(r: &mut ByteReader) -> Result<LinearState, String> {
         warnings: c[4],
         last_residual: r.f64("last residual")?,
         since_check: r.u64("steps since check")?,
+        window_linearizations: r.u64("linearisations in the window")?,
     };
     let energy = EnergyModel {
         q: r.f64s("energy q*")?,

@@ -51,10 +51,14 @@ pub trait Plant {
 /// Options of the linearised method.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LinearizedOptions {
-    /// Re-linearise when a configuration coordinate has moved this far from y* (m, rad).
+    /// Re-linearise when a configuration coordinate has moved this far from y* (m, rad)
+    /// (`solver.refresh_distance`). The error of a large, slow motion scales with it.
     pub refresh_distance: f64,
-    /// The residual indicator's threshold: ‖F − F_affine‖ / (‖F_affine − F*‖ + floor)
-    /// (∞-norms of the acceleration part).
+    /// The residual indicator: ρ = ‖F − F_affine‖ / (‖F_affine − F*‖ + floor) (∞-norms
+    /// of the acceleration part). Above this the model is re-linearised; above
+    /// [`WARNING_FACTOR`] times this the indicator also warns (the affine accelerations
+    /// are off by a percent at the default 1e-3); large but slow motions are caught by
+    /// the refresh rate instead.
     pub residual_tolerance: f64,
     /// Absolute floor of the indicator's scale (units of the accelerations; for the
     /// machine m/s² and rad/s²: 1 nm of vibration at 100 Hz is 4e-4 m/s²), so that a
@@ -67,7 +71,7 @@ pub struct LinearizedOptions {
 impl Default for LinearizedOptions {
     fn default() -> Self {
         LinearizedOptions {
-            refresh_distance: 1e-4,
+            refresh_distance: 1e-5,
             residual_tolerance: 1e-3,
             residual_floor: 1e-4,
             check_interval: 50,
@@ -157,6 +161,8 @@ pub struct LinearizedStats {
     pub last_residual: f64,
     /// Steps since the last check.
     pub since_check: u64,
+    /// Linearisations since the last check.
+    pub window_linearizations: u64,
 }
 
 /// The linearised stepper: linearisation, propagator cache and counters (all serialisable
@@ -173,28 +179,61 @@ pub struct LinearizedStepper {
     pub stats: LinearizedStats,
 }
 
-/// A message of the residual indicator for the caller to log.
+/// A message of the validity indicator for the caller to log.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RangeWarning {
-    /// Residual found.
-    pub residual: f64,
-    /// Tolerance exceeded.
-    pub tolerance: f64,
+pub enum RangeWarning {
+    /// The affine model's residual exceeded the tolerance.
+    Residual {
+        /// Residual found.
+        residual: f64,
+        /// Tolerance exceeded.
+        tolerance: f64,
+    },
+    /// The configuration moved so fast that re-linearisations came more often than one
+    /// per [`MIN_STEPS_PER_LINEARIZATION`] steps: accurate, but slower than radau.
+    Refresh {
+        /// Linearisations in the window.
+        linearizations: u64,
+        /// Steps in the window.
+        steps: u64,
+    },
 }
+
+/// The residual indicator warns above this multiple of `residual_tolerance`.
+pub const WARNING_FACTOR: f64 = 10.0;
+
+/// Fewer steps per linearisation than this over a check window: the indicator warns. A
+/// linearisation costs about two radau steps at p = 2, so at one per five steps the
+/// method has lost most of its advantage over radau.
+pub const MIN_STEPS_PER_LINEARIZATION: u64 = 5;
 
 impl std::fmt::Display for RangeWarning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "solver.method = linearized: nonlinear residual {:.3e} exceeds {:.1e}; the motion \
-             leaves the range of the linearisation (re-linearised; use solver.method = radau \
-             for large motions)",
-            self.residual, self.tolerance
-        )
+        match self {
+            RangeWarning::Residual {
+                residual,
+                tolerance,
+            } => write!(
+                f,
+                "solver.method = linearized: nonlinear residual {residual:.3e} exceeds \
+                 {tolerance:.1e}; the motion leaves the range of the linearisation \
+                 (re-linearised; use solver.method = radau for large motions)"
+            ),
+            RangeWarning::Refresh {
+                linearizations,
+                steps,
+            } => write!(
+                f,
+                "solver.method = linearized: re-linearised {linearizations} times in the last \
+                 {steps} steps; the configuration moves too far to stay linear (the method \
+                 stays accurate but is slower than radau: use solver.method = radau for large \
+                 motions)"
+            ),
+        }
     }
 }
 
-const PROPAGATOR_CACHE: usize = 3;
+const PROPAGATOR_CACHE: usize = 8;
 
 /// Relative tolerance under which two step sizes share a propagator.
 const STEP_MATCH: f64 = 1e-10;
@@ -275,6 +314,7 @@ impl LinearizedStepper {
         });
         self.propagators.clear();
         self.stats.linearizations += 1;
+        self.stats.window_linearizations += 1;
         Ok(())
     }
 
@@ -394,17 +434,31 @@ impl LinearizedStepper {
         self.stats.steps += 1;
         self.stats.since_check += 1;
         if self.stats.since_check >= self.options.check_interval {
+            let window = self.stats.since_check;
+            let relinearized = self.stats.window_linearizations;
             self.stats.since_check = 0;
+            self.stats.window_linearizations = 0;
             let w_end: Vec<f64> = w.iter().zip(w_dot).map(|(a, d)| a + d * h).collect();
             let residual = self.residual(plant, y, &w_end)?;
             self.stats.checks += 1;
             self.stats.last_residual = residual;
             if residual > self.options.residual_tolerance {
-                self.stats.warnings += 1;
                 self.linearize(plant, y, &w_end)?;
-                return Ok(Some(RangeWarning {
-                    residual,
-                    tolerance: self.options.residual_tolerance,
+                self.stats.window_linearizations = 0;
+                let limit = WARNING_FACTOR * self.options.residual_tolerance;
+                if residual > limit {
+                    self.stats.warnings += 1;
+                    return Ok(Some(RangeWarning::Residual {
+                        residual,
+                        tolerance: limit,
+                    }));
+                }
+            }
+            if relinearized * MIN_STEPS_PER_LINEARIZATION > window {
+                self.stats.warnings += 1;
+                return Ok(Some(RangeWarning::Refresh {
+                    linearizations: relinearized,
+                    steps: window,
                 }));
             }
         }
@@ -604,7 +658,6 @@ mod tests {
         // Large swing: the indicator fires and the model is re-linearised.
         let mut s = LinearizedStepper::new(LinearizedOptions {
             refresh_distance: 10.0,
-            check_interval: 10,
             ..Default::default()
         })
         .unwrap();
@@ -619,12 +672,18 @@ mod tests {
             }
         }
         assert!(fired > 0 && s.stats.linearizations > 1, "{:?}", s.stats);
-        let msg = RangeWarning {
+        let msg = RangeWarning::Residual {
             residual: 0.1,
             tolerance: 1e-3,
         }
         .to_string();
         assert!(msg.contains("radau"));
+        let msg = RangeWarning::Refresh {
+            linearizations: 20,
+            steps: 50,
+        }
+        .to_string();
+        assert!(msg.contains("radau") && msg.contains("20"));
     }
 
     #[test]

@@ -2,6 +2,7 @@
 signal gives the tooltip response of `pkm simulate`; communication step sizes converge;
 input derivatives bring a coarse-step ramp response close to a fine-step reference."""
 import numpy as np
+import pytest
 import fmpy
 
 from pkmfmu import (TOOL_DR, TOOL_R, Driver, grid, impulse_signal, pkm, read_csv,
@@ -40,11 +41,15 @@ def pulse(t):
     return (1.0, 1.0, 10.0) if on else (0.0, 0.0, 0.0)
 
 
-def test_communication_step_sizes_converge():
+METHODS = pytest.mark.parametrize("method", [1, 2], ids=["radau", "linearized"])
+
+
+@METHODS
+def test_communication_step_sizes_converge(method):
     stop = 0.03
     runs = {}
     for label, points in [("1e-5", grid(stop, 1e-5)), ("1e-4", grid(stop, 1e-4))]:
-        drv = Driver().init()
+        drv = Driver().init({"solver.method": method})
         runs[label] = (np.array(points), run_points(drv, points, pulse, TOOL_DR))
         drv.free()
     # Mixed: in every 1e-4 block steps of 1e-5, 2e-5, 3e-5 and 4e-5, so that every
@@ -52,7 +57,7 @@ def test_communication_step_sizes_converge():
     mixed = [0.0]
     for k in range(int(round(stop / 1e-4))):
         mixed += [k * 1e-4 + off for off in (1e-5, 3e-5, 6e-5)] + [(k + 1) * 1e-4]
-    drv = Driver().init()
+    drv = Driver().init({"solver.method": method})
     runs["mixed"] = (np.array(mixed), run_points(drv, mixed, pulse, TOOL_DR))
     drv.free()
     t_fine, fine = runs["1e-5"]
@@ -71,16 +76,17 @@ def test_communication_step_sizes_converge():
         assert d < 1e-5 * amplitude
 
 
-def test_input_derivatives_follow_a_ramp():
+@METHODS
+def test_input_derivatives_follow_a_ramp(method):
     stop, coarse = 0.02, 1e-3
     slope = np.array([50.0, 50.0, 500.0])  # N/s: F_tool reaches (1, 1, 10) N at 20 ms
     ramp = lambda t: tuple(slope * t)
-    drv = Driver().init()
+    drv = Driver().init({"solver.method": method})
     ref = run_points(drv, grid(stop, 1e-5), ramp, TOOL_DR)[::100]
     drv.free()
     errors = {}
     for label, deriv in [("without", None), ("with", lambda t: tuple(slope))]:
-        drv = Driver().init()
+        drv = Driver().init({"solver.method": method})
         y = run_points(drv, grid(stop, coarse), ramp, TOOL_DR, derivative=deriv)
         drv.free()
         errors[label] = np.max(np.abs(y - ref))
@@ -88,3 +94,22 @@ def test_input_derivatives_follow_a_ramp():
           f"max error without derivatives {errors['without']:.3e} m, "
           f"with derivatives {errors['with']:.3e} m")
     assert errors["with"] < 0.2 * errors["without"]
+
+
+def test_linearized_indicator_warns_through_the_logger():
+    """Outside its range (a 200 N slider force moves the machine) the linearized
+    method's indicator logs a warning in logStatusWarning that names radau; the paper's
+    impulse logs none."""
+    drv = Driver().init({"solver.method": 2})
+    vr = drv.vr["F_d[1]"]
+    drv.fmu.setReal([vr], [200.0])
+    for t in grid(0.03, 1e-4)[:-1]:
+        drv.fmu.doStep(t, 1e-4)
+    warnings = [m for (s, c, m) in drv.messages if c == "logStatusWarning"]
+    drv.free()
+    print(f"{len(warnings)} warnings; first: {warnings[0] if warnings else None}")
+    assert warnings and all("radau" in w for w in warnings)
+    quiet = Driver().init({"solver.method": 2})
+    run_points(quiet, grid(0.03, 1e-4), pulse, TOOL_DR)
+    assert not [m for (s, c, m) in quiet.messages if c == "logStatusWarning"]
+    quiet.free()

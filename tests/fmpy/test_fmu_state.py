@@ -4,6 +4,7 @@ two threads at once give the results of one at a time."""
 import threading
 
 import numpy as np
+import pytest
 from fmpy.fmi1 import FMICallException
 
 from pkmfmu import Driver, grid, require_fmu, run_points
@@ -22,8 +23,9 @@ def steps(t1, t2, h=1e-5):
     return [t1 + k * h for k in range(n + 1)]
 
 
-def test_get_set_state_reproduces_the_run_bit_for_bit():
-    drv = Driver().init()
+@pytest.mark.parametrize("method", [1, 2], ids=["radau", "linearized"])
+def test_get_set_state_reproduces_the_run_bit_for_bit(method):
+    drv = Driver().init({"solver.method": method})
     t1, t2 = 0.01005, 0.0125  # inside the pulse, then ringing
     run_points(drv, steps(0.0, t1), pulse, OUTPUTS)
     state = drv.fmu.getFMUState()
@@ -37,7 +39,7 @@ def test_get_set_state_reproduces_the_run_bit_for_bit():
     data = drv.fmu.serializeFMUstate(state)
     assert bytes(data[:8]) == b"PKMFLEXS"
     drv.fmu.freeFMUState(state)
-    fresh = Driver(name="fresh").init()
+    fresh = Driver(name="fresh").init({"solver.method": method})
     s2 = fresh.fmu.deSerializeFMUstate(data)
     fresh.fmu.setFMUState(s2)
     fresh.fmu.freeFMUState(s2)
