@@ -111,6 +111,34 @@ impl Args {
         }
     }
 
+    /// Removes `--pose θ1,θ2,θ3,d1,d2,d3` (degrees, metres), if given, as q_a in rad, m.
+    pub fn take_pose(&mut self) -> Result<Option<[f64; 6]>> {
+        let Some(text) = self.take::<String>("--pose")? else {
+            return Ok(None);
+        };
+        let bad = |why: &str| {
+            Error::parameter(
+                "--pose",
+                format!("'{text}'"),
+                format!("{why}; expected θ1,θ2,θ3,d1,d2,d3 (degrees, m)"),
+            )
+        };
+        let v: Vec<f64> = text
+            .split(',')
+            .map(|x| x.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| bad("not a list of numbers"))?;
+        if v.len() != 6 {
+            return Err(bad(&format!("has {} values, not 6", v.len())));
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(bad("has a non-finite value"));
+        }
+        Ok(Some(std::array::from_fn(|k| {
+            if k < 3 { v[k].to_radians() } else { v[k] }
+        })))
+    }
+
     /// Removes `--from`, `--to` and `--points` of a sweep over r, overwriting the
     /// defaults given.
     pub fn take_range(&mut self, from: &mut f64, to: &mut f64, points: &mut usize) -> Result<()> {

@@ -14,30 +14,7 @@ use std::fmt::Write as _;
 
 /// Parses `--pose θ1,θ2,θ3,d1,d2,d3` (degrees, m) into q_a (rad, m).
 fn pose(args: &mut Args) -> Result<[f64; ACTUATED]> {
-    let Some(text) = args.take::<String>("--pose")? else {
-        return Ok(paper_pose());
-    };
-    let bad = |why: &str| {
-        Error::parameter(
-            "--pose",
-            format!("'{text}'"),
-            format!("{why}; expected θ1,θ2,θ3,d1,d2,d3 (degrees, m)"),
-        )
-    };
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|x| x.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| bad("not a list of numbers"))?;
-    if v.len() != ACTUATED {
-        return Err(bad(&format!("has {} values, not 6", v.len())));
-    }
-    if v.iter().any(|x| !x.is_finite()) {
-        return Err(bad("has a non-finite value"));
-    }
-    Ok(std::array::from_fn(|k| {
-        if k < 3 { v[k].to_radians() } else { v[k] }
-    }))
+    Ok(args.take_pose()?.unwrap_or_else(paper_pose))
 }
 
 /// Reads `--E`, `--mass-ratio` / `--platform-mass`, `--elements`, `--axially-rigid` and

@@ -1,6 +1,6 @@
 //! The whole-machine commands: `machine-modes` and `simulate`.
 
-use super::args::Args;
+use super::args::{Args, MassOption};
 use crate::dynamics::modal::{ActuatorCondition, MachineModes, linearize};
 use crate::dynamics::{MachineModel, MachineParameters, ShapeChoice, TipInertia};
 use crate::error::{Error, Result};
@@ -37,17 +37,8 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
     if let Some(e) = args.take_f64("--E")? {
         p.link.youngs_modulus = e;
     }
-    let r = args.take_f64("--mass-ratio")?;
-    let pm = args.take_f64("--platform-mass")?;
-    match (r, pm) {
-        (Some(_), Some(_)) => {
-            return Err(Error::parameter(
-                "--mass-ratio",
-                "(with --platform-mass)",
-                "give either --mass-ratio or --platform-mass, not both",
-            ));
-        }
-        (Some(r), None) => {
+    match args.take_mass()? {
+        Some(MassOption::Ratio(r)) => {
             if !(r.is_finite() && r > 0.0) {
                 return Err(Error::parameter(
                     "--mass-ratio",
@@ -57,8 +48,8 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
             }
             p.set_mass_ratio(r);
         }
-        (None, Some(m)) => p.masses.platform = m,
-        (None, None) => {}
+        Some(MassOption::Platform(m)) => p.masses.platform = m,
+        None => {}
     }
     if let Some(m) = args.take::<usize>("--modes")? {
         p.modes = m;
@@ -85,8 +76,8 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
             }
         };
     }
-    if let Some(pose) = args.take::<String>("--pose")? {
-        p.q0 = parse_pose(&pose)?;
+    if let Some(pose) = args.take_pose()? {
+        p.q0 = pose;
     }
     if args.flag("--no-servo") {
         p.servo.enabled = false;
@@ -96,36 +87,6 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
     }
     p.validate()?;
     Ok(p)
-}
-
-/// Parses `θ1,θ2,θ3,d1,d2,d3` (degrees, metres).
-pub fn parse_pose(text: &str) -> Result<[f64; 6]> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|s| s.trim().parse::<f64>())
-        .collect::<std::result::Result<_, _>>()
-        .map_err(|_| {
-            Error::parameter(
-                "--pose",
-                format!("'{text}'"),
-                "expected six numbers θ1,θ2,θ3 (deg),d1,d2,d3 (m)",
-            )
-        })?;
-    if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-        return Err(Error::parameter(
-            "--pose",
-            format!("'{text}'"),
-            "expected six finite numbers θ1,θ2,θ3 (deg),d1,d2,d3 (m)",
-        ));
-    }
-    Ok([
-        v[0].to_radians(),
-        v[1].to_radians(),
-        v[2].to_radians(),
-        v[3],
-        v[4],
-        v[5],
-    ])
 }
 
 fn solver_options(args: &mut Args) -> Result<SolverOptions> {
