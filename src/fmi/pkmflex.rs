@@ -863,12 +863,7 @@ fn read_linear_state(r: &mut ByteReader) -> Result<LinearState, String> {
         potential: r.f64("energy V*")?,
     };
     Ok(LinearState {
-        stepper: LinearizedStepper {
-            options,
-            lin,
-            propagators,
-            stats,
-        },
+        stepper: LinearizedStepper::from_parts(options, lin, propagators, stats),
         energy,
         energy_of: r.u64("energy model count")?,
     })

@@ -166,8 +166,8 @@ pub struct LinearizedStats {
 }
 
 /// The linearised stepper: linearisation, propagator cache and counters (all serialisable
-/// for FMU states).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// for FMU states; the work vector is not state).
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct LinearizedStepper {
     /// Options.
     pub options: LinearizedOptions,
@@ -177,6 +177,9 @@ pub struct LinearizedStepper {
     pub propagators: Vec<Propagator>,
     /// Counters.
     pub stats: LinearizedStats,
+    /// Work vector of a step (not part of the state).
+    #[serde(skip)]
+    scratch: Vec<f64>,
 }
 
 /// A message of the validity indicator for the caller to log.
@@ -233,6 +236,15 @@ impl std::fmt::Display for RangeWarning {
     }
 }
 
+impl PartialEq for LinearizedStepper {
+    fn eq(&self, other: &Self) -> bool {
+        self.options == other.options
+            && self.lin == other.lin
+            && self.propagators == other.propagators
+            && self.stats == other.stats
+    }
+}
+
 const PROPAGATOR_CACHE: usize = 8;
 
 /// Relative tolerance under which two step sizes share a propagator.
@@ -247,7 +259,24 @@ impl LinearizedStepper {
             lin: None,
             propagators: Vec::new(),
             stats: LinearizedStats::default(),
+            scratch: Vec::new(),
         })
+    }
+
+    /// A stepper from its serialised parts.
+    pub fn from_parts(
+        options: LinearizedOptions,
+        lin: Option<Linearization>,
+        propagators: Vec<Propagator>,
+        stats: LinearizedStats,
+    ) -> Self {
+        LinearizedStepper {
+            options,
+            lin,
+            propagators,
+            stats,
+            scratch: Vec::new(),
+        }
     }
 
     /// Forgets the linearisation (the next step re-linearises).
@@ -406,28 +435,33 @@ impl LinearizedStepper {
         }
         let n = y.len();
         let m = w.len();
-        let y_star = self.lin.as_ref().map(|l| l.y.clone()).unwrap_or_default();
-        let p = self.propagator(h)?;
-        let mut z: Vec<f64> = y.iter().zip(&y_star).map(|(a, b)| a - b).collect();
-        let mut next = vec![0.0; n];
-        for c in 0..n {
-            let zc = z[c];
+        self.propagator(h)?;
+        let (lin, p) = match (&self.lin, self.propagators.first()) {
+            (Some(l), Some(p)) => (l, p),
+            _ => return Err(Error::Integrator("linearized: no propagator".into())),
+        };
+        // z_{k+1} = Φ z_k + Γ₁ g + Γ₂ ġ, column by column over contiguous memory.
+        let mut next = std::mem::take(&mut self.scratch);
+        next.clear();
+        next.resize(n, 0.0);
+        for (c, col) in p.phi.chunks_exact(n).enumerate() {
+            let zc = y[c] - lin.y[c];
             if zc != 0.0 {
-                for r in 0..n {
-                    next[r] += p.phi[r + n * c] * zc;
-                }
+                next.iter_mut().zip(col).for_each(|(a, b)| *a += b * zc);
             }
         }
         for j in 0..=m {
             let (gj, gdj) = if j < m { (w[j], w_dot[j]) } else { (1.0, 0.0) };
-            for r in 0..n {
-                next[r] += p.gamma1[r + n * j] * gj + p.gamma2[r + n * j] * gdj;
+            let g1 = &p.gamma1[n * j..n * j + n];
+            let g2 = &p.gamma2[n * j..n * j + n];
+            for ((a, b1), b2) in next.iter_mut().zip(g1).zip(g2) {
+                *a += b1 * gj + b2 * gdj;
             }
         }
-        z.copy_from_slice(&next);
-        for (yi, (zi, ys)) in y.iter_mut().zip(z.iter().zip(&y_star)) {
+        for ((yi, zi), ys) in y.iter_mut().zip(&next).zip(&lin.y) {
             *yi = ys + zi;
         }
+        self.scratch = next;
         if y.iter().any(|v| !v.is_finite()) {
             return Err(Error::Integrator("linearized: non-finite state".into()));
         }
@@ -498,22 +532,20 @@ impl LinearizedStepper {
             .lin
             .as_ref()
             .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
-        let (n, no) = (y.len(), out.len());
+        let no = out.len();
         out.copy_from_slice(&lin.o);
-        for c in 0..n {
-            let d = y[c] - lin.y[c];
+        let columns = lin
+            .o_y
+            .chunks_exact(no)
+            .zip(y.iter().zip(&lin.y).map(|(a, b)| a - b))
+            .chain(
+                lin.o_w
+                    .chunks_exact(no)
+                    .zip(w.iter().zip(&lin.w).map(|(a, b)| a - b)),
+            );
+        for (col, d) in columns {
             if d != 0.0 {
-                for r in 0..no {
-                    out[r] += lin.o_y[r + no * c] * d;
-                }
-            }
-        }
-        for (j, wj) in w.iter().enumerate() {
-            let d = wj - lin.w[j];
-            if d != 0.0 {
-                for r in 0..no {
-                    out[r] += lin.o_w[r + no * j] * d;
-                }
+                out.iter_mut().zip(col).for_each(|(o, c)| *o += c * d);
             }
         }
         Ok(())

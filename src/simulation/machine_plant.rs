@@ -150,15 +150,18 @@ impl EnergyModel {
     /// (kinetic, potential) at (q, u).
     pub fn energies(&self, q: &[f64], u: &[f64]) -> (f64, f64) {
         let n = q.len();
-        let dq: Vec<f64> = q.iter().zip(&self.q).map(|(a, b)| a - b).collect();
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let mut dq = [0.0; 6 + 6 * 2 * crate::link::shape_set::MAX_MODES];
+        let dq = &mut dq[..n];
+        dq.iter_mut()
+            .zip(q.iter().zip(&self.q))
+            .for_each(|(d, (a, b))| *d = a - b);
         let (mut ke, mut pe2) = (0.0, 0.0);
         for c in 0..n {
-            for r in 0..n {
-                ke += u[r] * self.mass[r + n * c] * u[c];
-                pe2 += dq[r] * self.stiffness[r + n * c] * dq[c];
-            }
+            ke += u[c] * dot(&self.mass[n * c..n * c + n], u);
+            pe2 += dq[c] * dot(&self.stiffness[n * c..n * c + n], dq);
         }
-        let linear: f64 = self.force.iter().zip(&dq).map(|(f, d)| f * d).sum();
+        let linear = dot(&self.force, dq);
         (0.5 * ke, self.potential - linear + 0.5 * pe2)
     }
 }
