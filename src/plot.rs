@@ -185,6 +185,7 @@ where
     X: AsRangedCoord<Value = f64>,
     X::CoordDescType: ValueFormatter<f64>,
 {
+    let span = (y_range.end - y_range.start).abs();
     let mut ctx = ChartBuilder::on(area)
         .caption(&chart.title, (FONT, 22))
         .margin(14)
@@ -197,7 +198,7 @@ where
         .y_desc(&chart.y_label)
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
-        .y_label_formatter(&|v| format_tick(*v))
+        .y_label_formatter(&|v| format_tick(*v, span))
         .light_line_style(RGBColor(235, 235, 235))
         .draw()
         .map_err(plot_error)?;
@@ -250,10 +251,11 @@ where
     Ok(())
 }
 
-/// Tick labels with a sensible number of digits for any magnitude.
-fn format_tick(v: f64) -> String {
+/// Tick labels with a sensible number of digits for any magnitude; a tick within 1e-9 of
+/// the axis span from zero is zero (round-off of the tick positions).
+fn format_tick(v: f64, span: f64) -> String {
     let a = v.abs();
-    if a == 0.0 {
+    if a <= 1e-9 * span {
         "0".into()
     } else if !(1e-3..1e5).contains(&a) {
         format!("{v:.2e}")
@@ -292,9 +294,10 @@ mod tests {
 
     #[test]
     fn tick_format() {
-        assert_eq!(format_tick(0.0), "0");
-        assert_eq!(format_tick(1234.0), "1234");
-        assert_eq!(format_tick(0.25), "0.25");
-        assert_eq!(format_tick(2.5e-6), "2.50e-6");
+        assert_eq!(format_tick(0.0, 1.0), "0");
+        assert_eq!(format_tick(1.39e-17, 0.2), "0");
+        assert_eq!(format_tick(1234.0, 1e4), "1234");
+        assert_eq!(format_tick(0.25, 1.0), "0.25");
+        assert_eq!(format_tick(2.5e-6, 1e-5), "2.50e-6");
     }
 }
