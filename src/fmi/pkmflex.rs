@@ -4,7 +4,7 @@
 //! first read of a calculated parameter or output in initialization mode), steps it and
 //! serializes its state.
 //!
-//! [`PkmFlex::read`] and [`PkmFlex::write`] match [`Var`] exhaustively: a variable of the
+//! `PkmFlex::read` and `PkmFlex::write` match [`Var`] exhaustively: a variable of the
 //! XML that is not served here does not compile.
 //!
 //! Inputs: values set with fmi2SetReal hold until set again; derivatives set with

@@ -9,7 +9,7 @@
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 
-/// One constraint row: Σ coefficient · x[index] = 0.
+/// One constraint row: Σ coefficient · `x[index]` = 0.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Row {
     /// (DOF index, coefficient).

@@ -17,7 +17,7 @@ use std::fmt::Write as _;
 pub struct Convergence {
     /// Elements per link of each mesh, ascending.
     pub elements: Vec<usize>,
-    /// frequencies[m][k]: mode k+1 on mesh m (Hz).
+    /// `frequencies[m][k]`: mode k+1 on mesh m (Hz).
     pub frequencies: Vec<Vec<f64>>,
     /// Kind and dominant link of each mode on the finest mesh.
     pub kinds: Vec<(ModeKind, usize)>,

@@ -229,7 +229,7 @@ pub struct ShapeStudy {
     pub sweep: SweepData,
     /// Whole-machine groups per r, in the order of [`LinkMode::TABLE2`].
     pub groups: Vec<[[f64; 3]; 4]>,
-    /// errors[i][mode][c]: error (%) of candidate c of a mode at ratios[i].
+    /// `errors[i][mode][c]`: error (%) of candidate c of a mode at `ratios[i]`.
     pub errors: Vec<[Vec<f64>; 4]>,
     /// Our Table 2, by mode then range (ranges without swept points are left out).
     pub table: Vec<Table2Line>,

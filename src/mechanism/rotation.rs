@@ -3,12 +3,12 @@
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-/// Skew matrix [v]× with [v]× w = v × w.
+/// Skew matrix `[v]×` with `[v]× w = v × w`.
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
-/// The orientation after a small rotation δ (rotation vector, world frame): exp([δ]×) R.
+/// The orientation after a small rotation δ (rotation vector, world frame): `exp([δ]×) R`.
 pub fn rotate(q: &UnitQuaternion<f64>, delta: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::from_scaled_axis(*delta) * q
 }

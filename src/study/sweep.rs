@@ -59,7 +59,7 @@ pub struct SweepData {
     pub platform_mass: Vec<f64>,
     /// Shapes, in column order.
     pub shapes: Vec<ShapeSpec>,
-    /// freq[i][s]: frequency (Hz) from shape s alone at ratios[i].
+    /// `freq[i][s]`: frequency (Hz) from shape s alone at `ratios[i]`.
     pub freq: Vec<Vec<f64>>,
     /// FE reference (Hz) per r: [fixed mode 1, fixed mode 2, pinned mode 1, pinned mode 2].
     pub fe: Vec<[f64; 4]>,
