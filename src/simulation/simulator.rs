@@ -138,6 +138,27 @@ fn unpack(a: &[f64; 10]) -> DependentState {
     }
 }
 
+/// Runs `f` on the machine as a [`MachinePlant`] with the packed forward-kinematics warm
+/// starts `dep` and `rigid`, which it updates.
+fn with_plant<T>(
+    model: &MachineModel,
+    ws: &mut Workspace,
+    dep: &mut [f64; 10],
+    rigid: &mut [f64; 10],
+    f: impl FnOnce(&mut MachinePlant<'_>) -> Result<T>,
+) -> Result<T> {
+    let (mut d, mut r) = (unpack(dep), unpack(rigid));
+    let out = f(&mut MachinePlant {
+        model,
+        ws,
+        dep: &mut d,
+        rigid: &mut r,
+    })?;
+    *dep = pack(&d);
+    *rigid = pack(&r);
+    Ok(out)
+}
+
 /// A simulator snapshot (FMU state): the machine state, inputs and integrator memory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot {
@@ -222,15 +243,15 @@ impl Simulator {
     /// A fresh linearisation at the current state and inputs.
     fn linearize(&mut self) -> Result<LinearState> {
         let mut stepper = LinearizedStepper::new(self.options.linearized)?;
-        let mut dep = unpack(&self.state.dep);
-        let mut rigid = unpack(&self.state.rigid_dep);
-        let mut plant = MachinePlant {
-            model: &self.model,
-            ws: &mut self.ws,
-            dep: &mut dep,
-            rigid: &mut rigid,
-        };
-        stepper.linearize(&mut plant, &self.state.y, &self.inputs.value.to_array())?;
+        let w = self.inputs.value.to_array();
+        let y = &self.state.y;
+        with_plant(
+            &self.model,
+            &mut self.ws,
+            &mut self.state.dep,
+            &mut self.state.rigid_dep,
+            |plant| stepper.linearize(plant, y, &w),
+        )?;
         let energy = self.energy_model(&stepper)?;
         Ok(LinearState {
             energy_of: stepper.stats.linearizations,
@@ -390,24 +411,19 @@ impl Simulator {
 
     fn linear_step(&mut self, h: f64) -> Result<()> {
         let lin = self.linear.as_mut().expect("linearized method");
-        let mut dep = unpack(&self.state.dep);
-        let mut rigid = unpack(&self.state.rigid_dep);
-        let mut plant = MachinePlant {
-            model: &self.model,
-            ws: &mut self.ws,
-            dep: &mut dep,
-            rigid: &mut rigid,
-        };
         let w = self.inputs.value.to_array();
         let wd = self.inputs.derivative.to_array();
-        if let Some(warning) = lin
-            .stepper
-            .step(&mut plant, &mut self.state.y, &w, &wd, h)?
-        {
+        let y = &mut self.state.y;
+        let warning = with_plant(
+            &self.model,
+            &mut self.ws,
+            &mut self.state.dep,
+            &mut self.state.rigid_dep,
+            |plant| lin.stepper.step(plant, y, &w, &wd, h),
+        )?;
+        if let Some(warning) = warning {
             self.warnings.push(warning.to_string());
         }
-        self.state.dep = pack(&dep);
-        self.state.rigid_dep = pack(&rigid);
         if lin.energy_of != lin.stepper.stats.linearizations {
             let count = lin.stepper.stats.linearizations;
             let energy = self.energy_model(&self.linear.as_ref().expect("linear").stepper)?;
