@@ -219,10 +219,11 @@ mod tests {
         [1.0, x, x.sin(), x * x, x.cos() - 1.0]
     }
 
-    fn position(s: &[f64; 6], x: f64) -> Vector3<f64> {
-        let layout = ChainLayout { p_in: 2, p_out: 1 };
-        let k = ChainKinematics::new(
-            layout,
+    /// The chain of the tests: two in-plane shapes, one out-of-plane, R_b = 0.15, at
+    /// s = (θ, d, φ, q_in1, q_in2, q_out1).
+    fn chain(s: &[f64; 6]) -> ChainKinematics<'_> {
+        ChainKinematics::new(
+            ChainLayout { p_in: 2, p_out: 1 },
             0.15,
             ChainConfig {
                 theta: s[0],
@@ -231,7 +232,11 @@ mod tests {
                 q_in: &s[3..5],
                 q_out: &s[5..6],
             },
-        );
+        )
+    }
+
+    fn position(s: &[f64; 6], x: f64) -> Vector3<f64> {
+        let k = chain(s);
         let mut r = [Vector3::zeros(); 5];
         k.position_basis(&mut r);
         combine(&basis_values(x), &r)
@@ -240,18 +245,7 @@ mod tests {
     #[test]
     fn velocity_basis_is_the_jacobian_of_the_position() {
         let s = [0.7, 0.16, 0.95, 1e-3, -2e-3, 3e-3];
-        let layout = ChainLayout { p_in: 2, p_out: 1 };
-        let k = ChainKinematics::new(
-            layout,
-            0.15,
-            ChainConfig {
-                theta: s[0],
-                d: s[1],
-                phi: s[2],
-                q_in: &s[3..5],
-                q_out: &s[5..6],
-            },
-        );
+        let k = chain(&s);
         let mut e = vec![Vector3::zeros(); 5 * 6];
         k.velocity_basis(&mut e);
         for x in [0.0, 0.1, 0.23] {
@@ -272,18 +266,7 @@ mod tests {
         // Along s(t) = s0 + t v: r̈ = Σ_jk ∂²r/∂s_j∂s_k v_j v_k = Σ_a f_a α_a.
         let s0 = [0.7, 0.16, 0.95, 1e-3, -2e-3, 3e-3];
         let v = [2.0, 0.3, -1.5, 0.02, 0.05, -0.03];
-        let layout = ChainLayout { p_in: 2, p_out: 1 };
-        let k = ChainKinematics::new(
-            layout,
-            0.15,
-            ChainConfig {
-                theta: s0[0],
-                d: s0[1],
-                phi: s0[2],
-                q_in: &s0[3..5],
-                q_out: &s0[5..6],
-            },
-        );
+        let k = chain(&s0);
         let mut alpha = [Vector3::zeros(); 5];
         k.acceleration_basis(&v, &mut alpha);
         let at = |t: f64| {
