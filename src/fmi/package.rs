@@ -72,7 +72,7 @@ fn start_text(v: &Variable) -> String {
     let Some(s) = v.start else {
         return String::new();
     };
-    match (v.enumeration(), s) {
+    match (super::variables::enumeration_of(v), s) {
         (Some(e), super::variables::Start::Integer(x)) => e
             .items
             .iter()

@@ -121,8 +121,7 @@ pub struct PkmFlex {
 }
 
 fn enum_item(v: &Variable, value: i32) -> Result<&'static str, String> {
-    let e = v
-        .enumeration()
+    let e = super::variables::enumeration_of(v)
         .ok_or_else(|| format!("{} has no enumeration type", v.name))?;
     e.items
         .iter()
@@ -451,6 +450,10 @@ fn build(key: BuildKey) -> Result<Built, String> {
 }
 
 impl CoSimModel for PkmFlex {
+    type Var = Var;
+    const DESCRIPTION: &'static fmi_export::description::ModelDescription<Var> =
+        &super::variables::DESCRIPTION;
+    const STATE_MAGIC: &'static [u8; 8] = b"PKMFLEXS";
     type State = PkmState;
 
     fn new() -> Self {

@@ -2,193 +2,29 @@
 //! references, types, causality, variability, start values, units and descriptions, and
 //! the enum [`Var`] that the model adapter matches exhaustively.
 
-/// Base type of a variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VarType {
-    /// fmi2Real.
-    Real,
-    /// fmi2Integer.
-    Integer,
-    /// fmi2Boolean.
-    Boolean,
-    /// fmi2String.
-    String,
-    /// An Enumeration (accessed with the Integer functions).
-    Enumeration,
-}
+pub use fmi_export::description::{
+    Causality, DefaultExperiment, EnumerationItem, EnumerationType, ModelDescription, Start,
+    VarType, Variability,
+};
 
-impl VarType {
-    /// Name as in the XML.
-    pub fn name(self) -> &'static str {
-        match self {
-            VarType::Real => "Real",
-            VarType::Integer => "Integer",
-            VarType::Boolean => "Boolean",
-            VarType::String => "String",
-            VarType::Enumeration => "Enumeration",
-        }
-    }
-}
-
-/// Causality of a variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Causality {
-    /// Set before initialization, fixed afterwards.
-    Parameter,
-    /// Computed from the parameters.
-    CalculatedParameter,
-    /// Set by the importer at communication points.
-    Input,
-    /// Computed by the FMU.
-    Output,
-    /// Internal.
-    Local,
-    /// Time.
-    Independent,
-}
-
-impl Causality {
-    /// Name as in the XML.
-    pub fn name(self) -> &'static str {
-        match self {
-            Causality::Parameter => "parameter",
-            Causality::CalculatedParameter => "calculatedParameter",
-            Causality::Input => "input",
-            Causality::Output => "output",
-            Causality::Local => "local",
-            Causality::Independent => "independent",
-        }
-    }
-}
-
-/// Variability of a variable.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Variability {
-    /// Never changes.
-    Constant,
-    /// Fixed after initialization.
-    Fixed,
-    /// Changes at communication points only when set.
-    Tunable,
-    /// Changes at communication points.
-    Discrete,
-    /// Changes continuously.
-    Continuous,
-}
-
-/// A start value.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Start {
-    /// Real.
-    Real(f64),
-    /// Integer or Enumeration.
-    Integer(i32),
-    /// Boolean.
-    Boolean(bool),
-    /// String.
-    String(&'static str),
-}
-
-impl std::fmt::Display for Start {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Start::Real(v) => write!(f, "{v}"),
-            Start::Integer(v) => write!(f, "{v}"),
-            Start::Boolean(v) => write!(f, "{v}"),
-            Start::String(v) => write!(f, "\"{v}\""),
-        }
-    }
-}
-
-/// One scalar variable of the model description.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Variable {
-    /// 1-based index in ModelVariables.
-    pub index: usize,
-    /// Structured name, e.g. `tool.r[1]`.
-    pub name: &'static str,
-    /// Value reference.
-    pub value_reference: u32,
-    /// Type.
-    pub ty: VarType,
-    /// Causality.
-    pub causality: Causality,
-    /// Variability.
-    pub variability: Variability,
-    /// Start value (inputs and parameters).
-    pub start: Option<Start>,
-    /// Unit.
-    pub unit: Option<&'static str>,
-    /// Display unit.
-    pub display_unit: Option<&'static str>,
-    /// Declared type (Enumerations).
-    pub declared_type: Option<&'static str>,
-    /// Description.
-    pub description: &'static str,
-    /// The variant the model serves it by.
-    pub var: Var,
-}
-
-/// An item of an Enumeration type.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EnumerationItem {
-    /// Item name.
-    pub name: &'static str,
-    /// Integer value.
-    pub value: i32,
-    /// Description.
-    pub description: &'static str,
-}
-
-/// An Enumeration type of TypeDefinitions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EnumerationType {
-    /// Type name.
-    pub name: &'static str,
-    /// Items.
-    pub items: &'static [EnumerationItem],
-}
-
-/// The DefaultExperiment.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DefaultExperiment {
-    /// startTime (s).
-    pub start: f64,
-    /// stopTime (s).
-    pub stop: f64,
-    /// stepSize (s).
-    pub step: f64,
-    /// tolerance.
-    pub tolerance: f64,
-}
+/// A variable of this FMU.
+pub type Variable = fmi_export::description::Variable<Var>;
 
 include!(concat!(env!("OUT_DIR"), "/model_description.rs"));
 
 /// The variable with value reference `vr`.
 pub fn by_value_reference(vr: u32) -> Option<&'static Variable> {
-    // Value references are small and dense; a linear scan of 100 entries is cheap, but a
-    // direct hit is the common case.
-    VARIABLES
-        .get(vr as usize)
-        .filter(|v| v.value_reference == vr)
-        .or_else(|| VARIABLES.iter().find(|v| v.value_reference == vr))
+    DESCRIPTION.by_value_reference(vr)
 }
 
 /// The variable called `name`.
 pub fn by_name(name: &str) -> Option<&'static Variable> {
-    VARIABLES.iter().find(|v| v.name == name)
+    DESCRIPTION.by_name(name)
 }
 
-/// The Enumeration type called `name`.
-pub fn enumeration(name: &str) -> Option<&'static EnumerationType> {
-    ENUMERATIONS.iter().find(|e| e.name == name)
-}
-
-impl Variable {
-    /// Its Enumeration type, if it is one.
-    pub fn enumeration(&self) -> Option<&'static EnumerationType> {
-        self.declared_type.and_then(enumeration)
-    }
+/// The Enumeration type of `v`, if it is one.
+pub fn enumeration_of(v: &Variable) -> Option<&'static EnumerationType> {
+    DESCRIPTION.enumeration_of(v)
 }
 
 #[cfg(test)]
@@ -206,9 +42,7 @@ mod tests {
         assert_eq!(by_value_reference(v.value_reference), Some(v));
         assert_eq!(by_name("modes").unwrap().start, Some(Start::Integer(2)));
         assert_eq!(
-            by_name("shape.tip_inertia")
-                .unwrap()
-                .enumeration()
+            enumeration_of(by_name("shape.tip_inertia").unwrap())
                 .unwrap()
                 .items[2]
                 .name,

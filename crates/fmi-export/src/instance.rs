@@ -10,9 +10,9 @@
 //! `fmi2DoStep`) returns fmi2Error and puts the instance into the error state, from
 //! which `fmi2SetFMUstate`, `fmi2Reset` and `fmi2FreeInstance` lead on.
 
-use super::bytes::{ByteReader, ByteWriter};
-use super::types::*;
-use super::variables::{Causality, VARIABLES, VarType, Variability, Variable, by_value_reference};
+use crate::bytes::{ByteReader, ByteWriter};
+use crate::description::{Causality, ModelDescription, VarType, Variability, Variable};
+use crate::types::*;
 use std::collections::HashSet;
 use std::ffi::{CStr, CString};
 
@@ -31,19 +31,34 @@ pub enum Value {
 
 /// The model behind an instance. Errors are messages naming the variable and value.
 pub trait CoSimModel: Sized {
+    /// The enum with one variant per variable, generated from the XML.
+    type Var: Copy + std::fmt::Debug + 'static;
+    /// The model description generated from the XML.
+    const DESCRIPTION: &'static ModelDescription<Self::Var>;
+    /// The first eight bytes of a serialized FMU state of this model.
+    const STATE_MAGIC: &'static [u8; 8];
     /// The model's part of an FMU state.
     type State: Clone;
 
     /// A model with every variable at its start value.
     fn new() -> Self;
     /// Reads a variable (any causality).
-    fn get(&mut self, v: &Variable) -> Result<Value, String>;
+    fn get(&mut self, v: &Variable<Self::Var>) -> Result<Value, String>;
     /// Checks that `value` can be set (type and mode checks are done already).
-    fn check(&self, v: &Variable, value: &Value) -> Result<(), String>;
+    fn check(&self, v: &Variable<Self::Var>, value: &Value) -> Result<(), String>;
     /// Sets an input or parameter (after [`CoSimModel::check`]).
-    fn set(&mut self, v: &Variable, value: Value) -> Result<(), String>;
+    fn set(&mut self, v: &Variable<Self::Var>, value: Value) -> Result<(), String>;
+    /// `fmi2GetRealOutputDerivatives`: the derivative of `order` (≥ 1) of a Real output
+    /// at the current communication point.
+    fn output_derivative(&mut self, v: &Variable<Self::Var>, order: i32) -> Result<f64, String> {
+        let _ = order;
+        Err(format!(
+            "{}: output derivatives are not supported (maxOutputDerivativeOrder = 0)",
+            v.name
+        ))
+    }
     /// Sets the first derivative of a Real input, valid for the next step.
-    fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String>;
+    fn set_input_derivative(&mut self, v: &Variable<Self::Var>, value: f64) -> Result<(), String>;
     /// `fmi2SetupExperiment`.
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>);
     /// `fmi2ExitInitializationMode`: builds the model; returns a message to log as event.
@@ -171,10 +186,8 @@ impl Category {
         }
     }
 
-    fn position(self) -> usize {
-        super::variables::LOG_CATEGORIES
-            .iter()
-            .position(|(n, _)| *n == self.xml_name())
+    fn position<V>(self, d: &ModelDescription<V>) -> usize {
+        d.log_category(self.xml_name())
             .expect("log category declared in modelDescription.xml")
     }
 }
@@ -187,8 +200,6 @@ pub struct FmuState<S> {
     model: S,
 }
 
-/// Magic number of serialized FMU states.
-pub const STATE_MAGIC: &[u8; 8] = b"PKMFLEXS";
 /// Version of the serialized format.
 pub const STATE_FORMAT_VERSION: u32 = 2;
 const STATE_END: &[u8; 4] = b"END.";
@@ -226,9 +237,10 @@ pub unsafe fn c_str(s: fmi2String) -> Option<String> {
 impl<M: CoSimModel> Instance<M> {
     /// `fmi2Instantiate` after the argument checks of the caller.
     pub fn new(name: &str, callbacks: fmi2CallbackFunctions, logging_on: bool) -> Self {
-        let mut categories = vec![logging_on; super::variables::LOG_CATEGORIES.len()];
-        categories[Category::Error.position()] = true;
-        categories[Category::Warning.position()] = true;
+        let d = M::DESCRIPTION;
+        let mut categories = vec![logging_on; d.log_categories.len()];
+        categories[Category::Error.position(d)] = true;
+        categories[Category::Warning.position(d)] = true;
         Instance {
             name: CString::new(name.replace('\0', " ")).expect("no NUL"),
             callbacks,
@@ -261,7 +273,7 @@ impl<M: CoSimModel> Instance<M> {
     /// Logs `msg` with `status` in `category` if that category is enabled. The message is
     /// passed as the argument of a "%s" format, so `%` in it is printed as is.
     pub fn log(&self, status: fmi2Status, category: Category, msg: &str) {
-        if !self.categories[category.position()] {
+        if !self.categories[category.position(M::DESCRIPTION)] {
             return;
         }
         log_with(&self.callbacks, &self.name, status, category, msg);
@@ -308,17 +320,15 @@ impl<M: CoSimModel> Instance<M> {
         }
         let mut positions = Vec::new();
         for name in categories {
-            match super::variables::LOG_CATEGORIES
-                .iter()
-                .position(|(n, _)| n == name)
-            {
+            match M::DESCRIPTION.log_category(name) {
                 Some(p) => positions.push(p),
                 None => {
                     return Err(self.error(
                         "fmi2SetDebugLogging",
                         format!(
                             "unknown log category '{name}' (known: {})",
-                            super::variables::LOG_CATEGORIES
+                            M::DESCRIPTION
+                                .log_categories
                                 .iter()
                                 .map(|(n, _)| *n)
                                 .collect::<Vec<_>>()
@@ -408,12 +418,13 @@ impl<M: CoSimModel> Instance<M> {
         Ok(())
     }
 
-    fn lookup(&self, func: &str, vr: fmi2ValueReference) -> CallResult<&'static Variable> {
-        by_value_reference(vr)
+    fn lookup(&self, func: &str, vr: fmi2ValueReference) -> CallResult<&'static Variable<M::Var>> {
+        M::DESCRIPTION
+            .by_value_reference(vr)
             .ok_or_else(|| self.error(func, format!("unknown value reference {vr}")))
     }
 
-    fn check_type(&self, func: &str, v: &Variable, types: &[VarType]) -> CallResult {
+    fn check_type(&self, func: &str, v: &Variable<M::Var>, types: &[VarType]) -> CallResult {
         if types.contains(&v.ty) {
             Ok(())
         } else {
@@ -493,7 +504,7 @@ impl<M: CoSimModel> Instance<M> {
         Ok(())
     }
 
-    fn check_settable(&self, func: &str, v: &Variable) -> CallResult {
+    fn check_settable(&self, func: &str, v: &Variable<M::Var>) -> CallResult {
         let refuse = |why: &str| {
             Err(self.error(
                 func,
@@ -551,6 +562,34 @@ impl<M: CoSimModel> Instance<M> {
             }
         }
         Ok(())
+    }
+
+    /// `fmi2GetRealOutputDerivatives`.
+    pub fn output_derivatives(
+        &mut self,
+        vrs: &[fmi2ValueReference],
+        orders: &[fmi2Integer],
+    ) -> CallResult<Vec<f64>> {
+        const F: &str = "fmi2GetRealOutputDerivatives";
+        self.require(F, masks::GET)?;
+        let mut out = Vec::with_capacity(vrs.len());
+        for (&vr, &order) in vrs.iter().zip(orders) {
+            let v = self.lookup(F, vr)?;
+            if v.causality != Causality::Output || v.ty != VarType::Real {
+                return Err(self.error(F, format!("{} is not a Real output", v.name)));
+            }
+            if order < 1 {
+                return Err(self.error(
+                    F,
+                    format!("{}: derivative order {order} must be >= 1", v.name),
+                ));
+            }
+            match self.model.output_derivative(v, order) {
+                Ok(x) => out.push(x),
+                Err(e) => return Err(self.error(F, e)),
+            }
+        }
+        Ok(out)
     }
 
     /// `fmi2DoStep`.
@@ -690,9 +729,9 @@ impl<M: CoSimModel> Instance<M> {
         // SAFETY: a live state of this instance.
         let s = unsafe { &*p };
         let mut w = ByteWriter::new();
-        w.raw(STATE_MAGIC);
+        w.raw(M::STATE_MAGIC);
         w.u32(STATE_FORMAT_VERSION);
-        w.str(super::variables::GUID);
+        w.str(M::DESCRIPTION.guid);
         w.u8(s.mode.code());
         w.f64(s.last_successful_time);
         M::serialize(&s.model, &mut w);
@@ -723,8 +762,11 @@ impl<M: CoSimModel> Instance<M> {
 
 fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String> {
     let mut r = ByteReader::new(bytes);
-    if r.raw(8, "magic")? != STATE_MAGIC {
-        return Err("not a serialized PkmFlex FMU state (bad magic number)".into());
+    if r.raw(8, "magic")? != M::STATE_MAGIC {
+        return Err(format!(
+            "not a serialized {} FMU state (bad magic number)",
+            M::DESCRIPTION.model_identifier
+        ));
     }
     let version = r.u32("format version")?;
     if version != STATE_FORMAT_VERSION {
@@ -733,10 +775,10 @@ fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String
         ));
     }
     let guid = r.str("GUID")?;
-    if guid != super::variables::GUID {
+    if guid != M::DESCRIPTION.guid {
         return Err(format!(
             "the FMU state is of GUID {guid}, this FMU is {}",
-            super::variables::GUID
+            M::DESCRIPTION.guid
         ));
     }
     let code = r.u8("instance state")?;
@@ -789,9 +831,4 @@ pub fn log_with(
             text.as_ptr(),
         );
     }
-}
-
-/// Every variable of the table (for the documentation and tests).
-pub fn variables() -> &'static [Variable] {
-    VARIABLES
 }
