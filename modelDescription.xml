@@ -79,39 +79,6 @@
     </Unit>
     <Unit name="1"/>
   </UnitDefinitions>
-  <TypeDefinitions>
-    <SimpleType name="ShapeOutOfPlane">
-      <Enumeration>
-        <Item name="recommended" value="1" description="Table 2: fixed-mass 1,2 for r &lt; 10/3, else fixed-mass 1, fixed-pinned 1"/>
-        <Item name="fixed_free" value="2" description="fixed-free"/>
-        <Item name="fixed_pinned" value="3" description="fixed-pinned"/>
-        <Item name="fixed_fixed" value="4" description="fixed-fixed"/>
-        <Item name="fixed_mass" value="5" description="fixed-mass"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="ShapeInPlane">
-      <Enumeration>
-        <Item name="recommended" value="1" description="Table 2: pinned-pinned 1,2"/>
-        <Item name="pinned_free" value="2" description="pinned-free"/>
-        <Item name="pinned_pinned" value="3" description="pinned-pinned"/>
-        <Item name="pinned_fixed" value="4" description="pinned-fixed"/>
-        <Item name="pinned_mass" value="5" description="pinned-mass"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="TipInertia">
-      <Enumeration>
-        <Item name="zero" value="1" description="J = 0 (a spherical joint transmits no moment)"/>
-        <Item name="platform" value="2" description="J = I_xx/3 of the platform + spindle cylinder, both directions"/>
-        <Item name="explicit" value="3" description="J = shape.J_in, shape.J_out"/>
-      </Enumeration>
-    </SimpleType>
-    <SimpleType name="SolverMethod">
-      <Enumeration>
-        <Item name="radau" value="1" description="Radau IIA order 5 with error control"/>
-        <Item name="linearized" value="2" description="exact propagator of the linearised dynamics: fast, for vibration about a slowly moving configuration"/>
-      </Enumeration>
-    </SimpleType>
-  </TypeDefinitions>
   <LogCategories>
     <Category name="logEvents" description="Lifecycle: instantiation, initialization, parameters, termination, reset"/>
     <Category name="logStatusWarning" description="Warnings"/>
@@ -393,12 +360,12 @@
       <Integer min="1" max="6" start="2"/>
     </ScalarVariable>
     <!-- 69 -->
-    <ScalarVariable name="shape.out_of_plane" valueReference="68" description="Family of the out-of-plane shapes (recommended: Table 2 for the mass ratio)" causality="parameter" variability="fixed">
-      <Enumeration declaredType="ShapeOutOfPlane" start="1"/>
+    <ScalarVariable name="shape.out_of_plane" valueReference="68" description="Family of the out-of-plane shapes: 1 = recommended (Table 2 for the mass ratio), 2 = fixed_free, 3 = fixed_pinned, 4 = fixed_fixed, 5 = fixed_mass" causality="parameter" variability="fixed">
+      <Integer start="1" min="1" max="5"/>
     </ScalarVariable>
     <!-- 70 -->
-    <ScalarVariable name="shape.in_plane" valueReference="69" description="Family of the in-plane shapes (recommended: Table 2)" causality="parameter" variability="fixed">
-      <Enumeration declaredType="ShapeInPlane" start="1"/>
+    <ScalarVariable name="shape.in_plane" valueReference="69" description="Family of the in-plane shapes: 1 = recommended (Table 2), 2 = pinned_free, 3 = pinned_pinned, 4 = pinned_fixed, 5 = pinned_mass" causality="parameter" variability="fixed">
+      <Integer start="1" min="1" max="5"/>
     </ScalarVariable>
     <!-- 71 -->
     <ScalarVariable name="shape.out_of_plane_set" valueReference="70" description="Explicit out-of-plane shape set such as fixed-mass:1,fixed-pinned:1; overrides shape.out_of_plane when not empty" causality="parameter" variability="fixed">
@@ -409,8 +376,8 @@
       <String start=""/>
     </ScalarVariable>
     <!-- 73 -->
-    <ScalarVariable name="shape.tip_inertia" valueReference="72" description="Tip rotary inertia J of the shape functions: zero (spherical joint, default), platform (I_xx/3 of the platform), explicit (shape.J_in, shape.J_out)" causality="parameter" variability="fixed">
-      <Enumeration declaredType="TipInertia" start="1"/>
+    <ScalarVariable name="shape.tip_inertia" valueReference="72" description="Tip rotary inertia J of the shape functions: 1 = zero (spherical joint, default), 2 = platform (I_xx/3 of the platform), 3 = explicit (shape.J_in, shape.J_out)" causality="parameter" variability="fixed">
+      <Integer start="1" min="1" max="3"/>
     </ScalarVariable>
     <!-- 74 -->
     <ScalarVariable name="shape.J_in" valueReference="73" description="In-plane tip inertia J, used when shape.tip_inertia = explicit" causality="parameter" variability="fixed">
@@ -465,8 +432,8 @@
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- 87 -->
-    <ScalarVariable name="solver.method" valueReference="86" description="Internal integration method: radau (general stiff integrator) or linearized (exact propagator of the linearised dynamics, refreshed as the configuration moves; a residual indicator warns when the motion leaves its range)" causality="parameter" variability="fixed">
-      <Enumeration declaredType="SolverMethod" start="1"/>
+    <ScalarVariable name="solver.method" valueReference="86" description="Internal integration method: 1 = radau (general stiff integrator), 2 = linearized (exact propagator of the linearised dynamics, refreshed as the configuration moves; a residual indicator warns when the motion leaves its range)" causality="parameter" variability="fixed">
+      <Integer start="1" min="1" max="2"/>
     </ScalarVariable>
     <!-- 88 -->
     <ScalarVariable name="mass_ratio" valueReference="87" description="Mass ratio r = mass.platform / (3 m_link)" causality="calculatedParameter" variability="fixed">
@@ -524,6 +491,18 @@
     <ScalarVariable name="solver.refresh_distance" valueReference="100" description="linearized method: re-linearise when a coordinate (m, rad) has moved this far from the linearisation point; the error scales with it" causality="parameter" variability="fixed">
       <Real unit="m" start="1e-05" min="1e-09"/>
     </ScalarVariable>
+    <!-- 102 -->
+    <ScalarVariable name="tool.deviation[1]" valueReference="101" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), x" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 103 -->
+    <ScalarVariable name="tool.deviation[2]" valueReference="102" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), y" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 104 -->
+    <ScalarVariable name="tool.deviation[3]" valueReference="103" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), z" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -563,6 +542,9 @@
       <Unknown index="43"/>
       <Unknown index="44"/>
       <Unknown index="45"/>
+      <Unknown index="102"/>
+      <Unknown index="103"/>
+      <Unknown index="104"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="10"/>
@@ -614,6 +596,9 @@
       <Unknown index="98"/>
       <Unknown index="99"/>
       <Unknown index="100"/>
+      <Unknown index="102"/>
+      <Unknown index="103"/>
+      <Unknown index="104"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

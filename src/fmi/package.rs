@@ -153,7 +153,10 @@ equilibrium.</p>\n<p><img src=\"{p}\" alt=\"elastic tooltip response\" style=\"m
             esc(v.description)
         );
     }
-    h += "</table>\n<h2>Enumerations</h2>\n";
+    h += "</table>\n";
+    if !ENUMERATIONS.is_empty() {
+        h += "<h2>Enumerations</h2>\n";
+    }
     for e in ENUMERATIONS {
         let _ = write!(
             h,

@@ -39,7 +39,7 @@ pub struct Config {
     /// The physical parameters (shape choices and tip inertia are resolved from the
     /// fields below when the model is built).
     pub params: MachineParameters,
-    /// `shape.out_of_plane` (Enumeration value).
+    /// `shape.out_of_plane` (Integer code, see `choice_items`).
     pub shape_out: i32,
     /// `shape.in_plane`.
     pub shape_in: i32,
@@ -80,6 +80,9 @@ struct Built {
     key: BuildKey,
     sim: Simulator,
     calc: Calculated,
+    /// The commanded tooltip position: the initial tooltip (no motion is commanded), the
+    /// reference of `tool.deviation`.
+    tool_command: [f64; 3],
 }
 
 /// Everything of an instance but its built model (what an FMU state keeps besides the
@@ -120,21 +123,46 @@ pub struct PkmFlex {
     warnings: Vec<String>,
 }
 
-fn enum_item(v: &Variable, value: i32) -> Result<&'static str, String> {
-    let e = super::variables::enumeration_of(v)
-        .ok_or_else(|| format!("{} has no enumeration type", v.name))?;
-    e.items
-        .iter()
-        .find(|i| i.value == value)
-        .map(|i| i.name)
+/// The items of the Integer-coded choices, value k + 1 for item k, as the descriptions in
+/// the XML list them. Integer, not Enumeration: libcosim ignores Enumeration variables
+/// and ecos registers them under no type, so these could not be set there.
+fn choice_items(var: Var) -> Option<&'static [&'static str]> {
+    Some(match var {
+        Var::shape_out_of_plane => &[
+            "recommended",
+            "fixed_free",
+            "fixed_pinned",
+            "fixed_fixed",
+            "fixed_mass",
+        ],
+        Var::shape_in_plane => &[
+            "recommended",
+            "pinned_free",
+            "pinned_pinned",
+            "pinned_fixed",
+            "pinned_mass",
+        ],
+        Var::shape_tip_inertia => &["zero", "platform", "explicit"],
+        Var::solver_method => &["radau", "linearized"],
+        _ => return None,
+    })
+}
+
+/// The item of an Integer-coded choice.
+fn choice_item(v: &Variable, value: i32) -> Result<&'static str, String> {
+    let items = choice_items(v.var).ok_or_else(|| format!("{} is not a choice", v.name))?;
+    usize::try_from(value)
+        .ok()
+        .and_then(|k| k.checked_sub(1))
+        .and_then(|k| items.get(k).copied())
         .ok_or_else(|| {
             format!(
-                "invalid {} = {value}: not an item of {} ({})",
+                "invalid {} = {value}: must be one of {}",
                 v.name,
-                e.name,
-                e.items
+                items
                     .iter()
-                    .map(|i| format!("{} = {}", i.value, i.name))
+                    .enumerate()
+                    .map(|(k, i)| format!("{} = {i}", k + 1))
                     .collect::<Vec<_>>()
                     .join(", ")
             )
@@ -198,14 +226,14 @@ impl Config {
                     .map(ShapeChoice::Set)
                     .map_err(|e| format!("invalid {name}_set = '{set}': {e}"));
             }
-            match enum_item(by(name), value)? {
+            match choice_item(by(name), value)? {
                 "recommended" => Ok(ShapeChoice::Recommended),
                 item => Family::parse(item).map(ShapeChoice::Family).map_err(msg),
             }
         };
         p.out_of_plane = choice("shape.out_of_plane", self.shape_out, &self.out_set)?;
         p.in_plane = choice("shape.in_plane", self.shape_in, &self.in_set)?;
-        p.tip_inertia = match enum_item(by("shape.tip_inertia"), self.tip)? {
+        p.tip_inertia = match choice_item(by("shape.tip_inertia"), self.tip)? {
             "zero" => TipInertia::Zero,
             "platform" => TipInertia::Platform,
             _ => TipInertia::Explicit {
@@ -222,7 +250,7 @@ impl Config {
             .iter()
             .find(|v| v.name == "solver.method")
             .expect("in XML");
-        let method = match enum_item(by, self.method)? {
+        let method = match choice_item(by, self.method)? {
             "radau" => SolverMethod::Radau,
             _ => SolverMethod::Linearized,
         };
@@ -246,6 +274,10 @@ impl PkmFlex {
             Var::F_tool(i) => r(self.core.inputs[6 + i]),
             Var::tool_r(i) => r(self.current_outputs()?.tool_r[i]),
             Var::tool_dr(i) => r(self.current_outputs()?.tool_dr[i]),
+            Var::tool_deviation(i) => {
+                let r_tool = self.current_outputs()?.tool_r[i];
+                r(r_tool - self.built()?.tool_command[i])
+            }
             Var::tool_v(i) => r(self.current_outputs()?.tool_v[i]),
             Var::tool_a(i) => r(self.current_outputs()?.tool_a[i]),
             Var::theta(i) => r(self.current_outputs()?.theta[i]),
@@ -310,6 +342,7 @@ impl PkmFlex {
             Var::F_tool(i) => inputs[6 + i] = real(v),
             Var::tool_r(_)
             | Var::tool_dr(_)
+            | Var::tool_deviation(_)
             | Var::tool_v(_)
             | Var::tool_a(_)
             | Var::theta(_)
@@ -445,8 +478,14 @@ fn build(key: BuildKey) -> Result<Built, String> {
         f_in: hz(model.shapes.single_in.omegas().map_err(msg)?),
         f_out: hz(model.shapes.single_out.omegas().map_err(msg)?),
     };
-    let sim = Simulator::new(model, options, key.start).map_err(pose)?;
-    Ok(Built { key, sim, calc })
+    let mut sim = Simulator::new(model, options, key.start).map_err(pose)?;
+    let tool_command = sim.outputs().map_err(msg)?.tool_r;
+    Ok(Built {
+        key,
+        sim,
+        calc,
+        tool_command,
+    })
 }
 
 impl CoSimModel for PkmFlex {
@@ -477,7 +516,9 @@ impl CoSimModel for PkmFlex {
 
     fn check(&self, v: &Variable, value: &Value) -> Result<(), String> {
         match (v.ty, value) {
-            (VarType::Enumeration, Value::Integer(x)) => enum_item(v, *x).map(|_| ()),
+            (VarType::Integer, Value::Integer(x)) if choice_items(v.var).is_some() => {
+                choice_item(v, *x).map(|_| ())
+            }
             (VarType::Integer, Value::Integer(x)) if v.var == Var::modes => {
                 if (1..=MAX_MODES as i32).contains(x) {
                     Ok(())
@@ -941,6 +982,23 @@ fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_xml_descriptions_of_the_integer_choices_list_the_items_of_the_code() {
+        for v in super::super::variables::VARIABLES {
+            let Some(items) = choice_items(v.var) else {
+                continue;
+            };
+            assert_eq!(v.ty, VarType::Integer, "{}", v.name);
+            for (k, item) in items.iter().enumerate() {
+                let entry = format!("{} = {item}", k + 1);
+                assert!(v.description.contains(&entry), "{}: no '{entry}'", v.name);
+            }
+            let next = format!("{} = ", items.len() + 1);
+            assert!(!v.description.contains(&next), "{}: more items", v.name);
+            assert!(choice_item(v, 0).is_err() && choice_item(v, items.len() as i32 + 1).is_err());
+        }
+    }
 
     #[test]
     fn start_values_are_the_model_defaults() {

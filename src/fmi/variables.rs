@@ -41,13 +41,9 @@ mod tests {
         assert_eq!(v.causality, Causality::Output);
         assert_eq!(by_value_reference(v.value_reference), Some(v));
         assert_eq!(by_name("modes").unwrap().start, Some(Start::Integer(2)));
-        assert_eq!(
-            enumeration_of(by_name("shape.tip_inertia").unwrap())
-                .unwrap()
-                .items[2]
-                .name,
-            "explicit"
-        );
+        let method = by_name("solver.method").unwrap();
+        assert_eq!(method.ty, VarType::Integer);
+        assert_eq!(enumeration_of(method), None);
         let angle = by_name("q0.theta[1]").unwrap();
         assert_eq!(angle.unit, Some("rad"));
         assert_eq!(angle.display_unit, Some("deg"));

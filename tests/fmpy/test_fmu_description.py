@@ -56,13 +56,23 @@ def test_fmpy_info_lists_the_variables_of_fmu_md():
     for name in ["mass_ratio"] + [f"link.f_in[{k}]" for k in range(1, 7)] + \
             [f"link.f_out[{k}]" for k in range(1, 7)]:
         assert by[name].causality == "calculatedParameter", name
-    items = {t.name: [i.name for i in t.items] for t in md.typeDefinitions}
-    assert items["ShapeOutOfPlane"] == ["recommended", "fixed_free", "fixed_pinned",
-                                        "fixed_fixed", "fixed_mass"]
-    assert items["ShapeInPlane"] == ["recommended", "pinned_free", "pinned_pinned",
-                                     "pinned_fixed", "pinned_mass"]
-    assert items["SolverMethod"] == ["radau", "linearized"]
-    assert items["TipInertia"] == ["zero", "platform", "explicit"]
+    # The choices are Integer codes (libcosim ignores Enumeration variables); their
+    # descriptions list the meaning of each value.
+    choices = {
+        "shape.out_of_plane": ["recommended", "fixed_free", "fixed_pinned", "fixed_fixed",
+                               "fixed_mass"],
+        "shape.in_plane": ["recommended", "pinned_free", "pinned_pinned", "pinned_fixed",
+                           "pinned_mass"],
+        "solver.method": ["radau", "linearized"],
+        "shape.tip_inertia": ["zero", "platform", "explicit"],
+    }
+    for name, items in choices.items():
+        v = by[name]
+        assert v.type == "Integer" and v.start == "1", name
+        assert (v.min, v.max) == ("1", str(len(items))), name
+        for k, item in enumerate(items, start=1):
+            assert f"{k} = {item}" in v.description, (name, item)
+    assert not [v.name for v in md.modelVariables if v.type == "Enumeration"]
     cs = md.coSimulation
     assert cs.canHandleVariableCommunicationStepSize and cs.canGetAndSetFMUstate
     assert cs.canSerializeFMUstate and cs.canInterpolateInputs
