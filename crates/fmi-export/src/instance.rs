@@ -216,6 +216,74 @@ pub struct Instance<M: CoSimModel> {
     last_successful_time: f64,
     strings: Vec<CString>,
     states: HashSet<usize>,
+    warnings: WarningCounter,
+}
+
+/// Counts repeated warnings so that a long run does not flood the log: each kind of
+/// warning (its text with the numbers taken out) is logged the first time, then only
+/// counted, with a reminder at 10, 100, 1000, ... occurrences and a summary at
+/// `fmi2Terminate`.
+#[derive(Debug, Default)]
+struct WarningCounter {
+    /// (kind, occurrences, latest text), in order of first occurrence.
+    kinds: Vec<(String, u64, String)>,
+}
+
+impl WarningCounter {
+    /// The kind of a warning: its text with every number (a run of digits with its
+    /// decimal point and exponent) replaced by `#`.
+    fn kind(text: &str) -> String {
+        let mut out = String::with_capacity(text.len());
+        let mut in_number = false;
+        for ch in text.chars() {
+            let numeric =
+                ch.is_ascii_digit() || (in_number && matches!(ch, '.' | 'e' | 'E' | '-' | '+'));
+            if numeric {
+                if !in_number {
+                    out.push('#');
+                }
+                in_number = true;
+            } else {
+                in_number = false;
+                out.push(ch);
+            }
+        }
+        out
+    }
+
+    /// Records a warning; returns the text to log, if this occurrence is to be logged.
+    fn record(&mut self, text: &str) -> Option<String> {
+        let kind = Self::kind(text);
+        let k = match self.kinds.iter().position(|(k, _, _)| *k == kind) {
+            Some(k) => k,
+            None => {
+                self.kinds.push((kind, 0, String::new()));
+                self.kinds.len() - 1
+            }
+        };
+        let entry = &mut self.kinds[k];
+        entry.1 += 1;
+        entry.2 = text.to_string();
+        let n = entry.1;
+        if n == 1 {
+            Some(format!(
+                "{text} (a repeat of this warning is counted, not logged)"
+            ))
+        } else if n >= 10 && 10u64.pow(n.ilog10()) == n {
+            Some(format!("{text} (this warning has occurred {n} times)"))
+        } else {
+            None
+        }
+    }
+
+    /// One line per kind that repeated: how often, and its latest text.
+    fn summary(&self) -> Vec<String> {
+        self.kinds
+            .iter()
+            .filter(|(_, n, _)| *n > 1)
+            .map(|(_, n, last)| format!("warning repeated {n} times, last: {last}"))
+            .collect()
+    }
 }
 
 /// Result of an FMI call: Ok, or the status to return (the message was logged).
@@ -252,6 +320,7 @@ impl<M: CoSimModel> Instance<M> {
             last_successful_time: 0.0,
             strings: Vec::new(),
             states: HashSet::new(),
+            warnings: WarningCounter::default(),
         }
     }
 
@@ -402,6 +471,9 @@ impl<M: CoSimModel> Instance<M> {
     pub fn terminate(&mut self) -> CallResult {
         self.require("fmi2Terminate", masks::TERMINATE)?;
         self.mode = Terminated;
+        for line in self.warnings.summary() {
+            self.log(FMI2_OK, Category::Events, &line);
+        }
         self.log(FMI2_OK, Category::Events, "terminated");
         Ok(())
     }
@@ -410,6 +482,7 @@ impl<M: CoSimModel> Instance<M> {
     pub fn reset(&mut self) -> CallResult {
         self.require("fmi2Reset", masks::ANY)?;
         self.model.reset();
+        self.warnings = WarningCounter::default();
         self.mode = Instantiated;
         self.start_time = 0.0;
         self.stop_time = None;
@@ -611,7 +684,9 @@ impl<M: CoSimModel> Instance<M> {
                 self.last_successful_time = t + h;
                 self.log(FMI2_OK, Category::All, &msg);
                 for w in self.model.take_warnings() {
-                    self.log(FMI2_WARNING, Category::Warning, &format!("{F}: {w}"));
+                    if let Some(text) = self.warnings.record(&w) {
+                        self.log(FMI2_WARNING, Category::Warning, &format!("{F}: {text}"));
+                    }
                 }
                 Ok(())
             }
@@ -829,6 +904,45 @@ pub fn log_with(
             cat.as_ptr(),
             c"%s".as_ptr(),
             text.as_ptr(),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::WarningCounter;
+
+    #[test]
+    fn a_repeated_warning_is_logged_once_then_counted() {
+        let mut w = WarningCounter::default();
+        let text = |k: u64| {
+            format!(
+                "re-linearised {} times in the last 50 steps, rho = 1.5e-2",
+                k
+            )
+        };
+        let logged: Vec<u64> = (1..=2000)
+            .filter(|&k| w.record(&text(k % 49 + 1)).is_some())
+            .collect();
+        assert_eq!(logged, vec![1, 10, 100, 1000]);
+        assert!(w.record("another warning 3").is_some());
+        let summary = w.summary();
+        assert_eq!(summary.len(), 1);
+        assert!(
+            summary[0].starts_with("warning repeated 2000 times"),
+            "{summary:?}"
+        );
+    }
+
+    #[test]
+    fn the_kind_of_a_warning_ignores_its_numbers_only() {
+        assert_eq!(
+            WarningCounter::kind("rho = 1.5e-2 at t = 0.25 s, link 3"),
+            "rho = # at t = # s, link #"
+        );
+        assert_ne!(
+            WarningCounter::kind("residual high"),
+            WarningCounter::kind("refresh rate high")
         );
     }
 }
