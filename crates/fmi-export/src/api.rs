@@ -7,29 +7,10 @@
 
 use crate::description::VarType;
 use crate::instance::{CallResult, Category, CoSimModel, Instance, Mode, Value, c_str, log_with};
+use crate::registry;
 use crate::types::*;
-use std::collections::HashSet;
 use std::ffi::{CStr, c_int};
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::sync::Mutex;
-
-/// Live instances, so that a stale or foreign `fmi2Component` is refused, not used.
-static LIVE: Mutex<Option<HashSet<usize>>> = Mutex::new(None);
-
-fn live(c: fmi2Component) -> bool {
-    let g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
-    g.as_ref().is_some_and(|s| s.contains(&(c as usize)))
-}
-
-fn set_live(c: fmi2Component, on: bool) {
-    let mut g = LIVE.lock().unwrap_or_else(|p| p.into_inner());
-    let s = g.get_or_insert_with(HashSet::new);
-    if on {
-        s.insert(c as usize);
-    } else {
-        s.remove(&(c as usize));
-    }
-}
 
 fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
     if let Some(s) = p.downcast_ref::<&str>() {
@@ -41,34 +22,28 @@ fn panic_text(p: Box<dyn std::any::Any + Send>) -> String {
     }
 }
 
-/// Runs `f` on the instance behind `c`, catching panics.
+/// Runs `f` on the instance behind `c` (a live handle of this model, not in use by
+/// another call), catching panics: a panic is logged and puts the instance into the
+/// error state.
 pub fn with<M: CoSimModel>(
     c: fmi2Component,
     func: &str,
     f: impl FnOnce(&mut Instance<M>) -> CallResult,
 ) -> fmi2Status {
-    if c.is_null() || !live(c) {
-        return FMI2_ERROR;
-    }
-    let r = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: `c` was created by fmi2Instantiate (it is live) and the importer calls
-        // one function of an instance at a time.
-        let inst = unsafe { &mut *(c as *mut Instance<M>) };
-        f(inst)
-    }));
-    match r {
-        Ok(Ok(())) => FMI2_OK,
-        Ok(Err(s)) => s,
-        Err(p) => {
-            let text = panic_text(p);
-            let _ = catch_unwind(AssertUnwindSafe(|| {
-                // SAFETY: as above; the closure that panicked no longer borrows it.
-                let inst = unsafe { &mut *(c as *mut Instance<M>) };
-                inst.force_error(func, &format!("internal error (panic): {text}"));
-            }));
-            FMI2_ERROR
+    let r = registry::with_instance::<M, _>(c, func, |inst| {
+        match catch_unwind(AssertUnwindSafe(|| f(&mut *inst))) {
+            Ok(Ok(())) => FMI2_OK,
+            Ok(Err(s)) => s,
+            Err(p) => {
+                let text = panic_text(p);
+                let _ = catch_unwind(AssertUnwindSafe(|| {
+                    inst.force_error(func, &format!("internal error (panic): {text}"));
+                }));
+                FMI2_ERROR
+            }
         }
-    }
+    });
+    r.unwrap_or(FMI2_ERROR)
 }
 
 /// A slice from a pointer and a length (NULL is fine for length 0).
@@ -205,22 +180,17 @@ pub unsafe fn fmi2Instantiate<M: CoSimModel>(
                 d.model_identifier, d.guid
             ),
         );
-        let c = Box::into_raw(inst) as fmi2Component;
-        set_live(c, true);
-        c
+        registry::insert(*inst)
     }));
     r.unwrap_or(std::ptr::null_mut())
 }
 
 pub unsafe fn fmi2FreeInstance<M: CoSimModel>(c: fmi2Component) {
-    if c.is_null() || !live(c) {
-        return;
+    // Refused (ignored) while another call on the instance runs; a stale handle is ignored.
+    let mine = registry::with_instance::<M, _>(c, "fmi2FreeInstance", |_| ()).is_ok();
+    if mine {
+        let _ = catch_unwind(AssertUnwindSafe(|| registry::remove(c)));
     }
-    set_live(c, false);
-    let _ = catch_unwind(AssertUnwindSafe(|| {
-        // SAFETY: created by Box::into_raw in fmi2Instantiate, and no longer live.
-        drop(unsafe { Box::from_raw(c as *mut Instance<M>) });
-    }));
 }
 
 pub fn fmi2SetupExperiment<M: CoSimModel>(
@@ -731,11 +701,7 @@ pub fn instantiate_silent<M: CoSimModel>(name: &CStr) -> fmi2Component {
 
 /// The instance state of a component (for tests).
 pub fn mode_of<M: CoSimModel>(c: fmi2Component) -> Option<Mode> {
-    if c.is_null() || !live(c) {
-        return None;
-    }
-    // SAFETY: live instance.
-    Some(unsafe { &*(c as *const Instance<M>) }.mode())
+    registry::with_instance::<M, _>(c, "mode_of", |inst| inst.mode()).ok()
 }
 
 /// The version string as a Rust string.

@@ -13,7 +13,7 @@
 use crate::bytes::{ByteReader, ByteWriter};
 use crate::description::{Causality, ModelDescription, VarType, Variability, Variable};
 use crate::types::*;
-use std::collections::HashSet;
+use std::collections::HashMap;
 use std::ffi::{CStr, CString};
 
 /// A value of any FMI type.
@@ -30,7 +30,7 @@ pub enum Value {
 }
 
 /// The model behind an instance. Errors are messages naming the variable and value.
-pub trait CoSimModel: Sized {
+pub trait CoSimModel: Sized + Clone + Send + 'static {
     /// The enum with one variant per variable, generated from the XML.
     type Var: Copy + std::fmt::Debug + 'static;
     /// The model description generated from the XML.
@@ -91,7 +91,8 @@ pub enum Mode {
     InitializationMode,
     /// Ready for fmi2DoStep.
     StepComplete,
-    /// After a step that returned fmi2Discard (not used by this FMU, kept for the masks).
+    /// After a step that returned fmi2Discard (the model failed; its state is at the start
+    /// of the step).
     StepFailed,
     /// After fmi2Terminate.
     Terminated,
@@ -197,11 +198,17 @@ impl Category {
 pub struct FmuState<S> {
     mode: Mode,
     last_successful_time: f64,
+    /// The experiment of `fmi2SetupExperiment`, so that a restored instance checks its
+    /// steps against the experiment it was in.
+    start_time: f64,
+    stop_time: Option<f64>,
     model: S,
 }
 
+/// Relative tolerance of `currentCommunicationPoint` against the instance time.
+pub const TIME_TOLERANCE: f64 = 1e-9;
 /// Version of the serialized format.
-pub const STATE_FORMAT_VERSION: u32 = 2;
+pub const STATE_FORMAT_VERSION: u32 = 3;
 const STATE_END: &[u8; 4] = b"END.";
 
 /// An FMI 2.0 CS instance of model `M`.
@@ -215,7 +222,8 @@ pub struct Instance<M: CoSimModel> {
     stop_time: Option<f64>,
     last_successful_time: f64,
     strings: Vec<CString>,
-    states: HashSet<usize>,
+    /// FMU states by their tokens.
+    states: HashMap<usize, FmuState<M::State>>,
     warnings: WarningCounter,
 }
 
@@ -286,6 +294,11 @@ impl WarningCounter {
     }
 }
 
+// SAFETY: the only non-Send fields are the importer's callbacks (function pointers and
+// its opaque environment pointer), which FMI 2.0 lets an FMU call from any thread the
+// importer calls it on; the registry gives one call at a time exclusive access.
+unsafe impl<M: CoSimModel> Send for Instance<M> {}
+
 /// Result of an FMI call: Ok, or the status to return (the message was logged).
 pub type CallResult<T = ()> = std::result::Result<T, fmi2Status>;
 
@@ -319,9 +332,19 @@ impl<M: CoSimModel> Instance<M> {
             stop_time: None,
             last_successful_time: 0.0,
             strings: Vec::new(),
-            states: HashSet::new(),
+            states: HashMap::new(),
             warnings: WarningCounter::default(),
         }
+    }
+
+    /// The importer's callbacks.
+    pub fn callbacks(&self) -> fmi2CallbackFunctions {
+        self.callbacks
+    }
+
+    /// The instance name.
+    pub fn name(&self) -> &CStr {
+        &self.name
     }
 
     /// The model (for tests and benchmarks).
@@ -669,6 +692,21 @@ impl<M: CoSimModel> Instance<M> {
     pub fn do_step(&mut self, t: f64, h: f64) -> CallResult {
         const F: &str = "fmi2DoStep";
         self.require(F, masks::STEP)?;
+        // Arguments that cannot be stepped are refused (fmi2Error, nothing changes); a
+        // failure of the model while stepping is a discarded step (below).
+        if !(h.is_finite() && h > 0.0) {
+            return Err(self.error(
+                F,
+                format!("communicationStepSize = {h:e} must be finite and > 0"),
+            ));
+        }
+        let now = self.last_successful_time;
+        if !t.is_finite() || (t - now).abs() > TIME_TOLERANCE * now.abs().max(1.0) {
+            return Err(self.error(
+                F,
+                format!("currentCommunicationPoint = {t:e} differs from the instance time {now:e}"),
+            ));
+        }
         if let Some(stop) = self.stop_time
             && t + h > stop + 1e-9 * stop.abs().max(1.0)
         {
@@ -690,7 +728,13 @@ impl<M: CoSimModel> Instance<M> {
                 }
                 Ok(())
             }
-            Err(e) => Err(self.fail(F, e)),
+            Err(e) => {
+                // The model left its state at t: the step is discarded, the master can
+                // read fmi2LastSuccessfulTime, restore a state, reset or terminate.
+                self.mode = StepFailed;
+                self.log(FMI2_DISCARD, Category::Error, &format!("{F}: {e}"));
+                Err(FMI2_DISCARD)
+            }
         }
     }
 
@@ -734,52 +778,61 @@ impl<M: CoSimModel> Instance<M> {
             Ok(model) => Ok(FmuState {
                 mode: self.mode,
                 last_successful_time: self.last_successful_time,
+                start_time: self.start_time,
+                stop_time: self.stop_time,
                 model,
             }),
             Err(e) => Err(self.error(func, e)),
         }
     }
 
+    /// Stores a state under a new token.
+    fn store_state(&mut self, s: FmuState<M::State>) -> fmi2FMUstate {
+        let token = crate::registry::token();
+        self.states.insert(token, s);
+        token as fmi2FMUstate
+    }
+
     /// `fmi2GetFMUstate`: a new state, or `existing` overwritten.
     pub fn get_fmu_state(&mut self, existing: fmi2FMUstate) -> CallResult<fmi2FMUstate> {
         const F: &str = "fmi2GetFMUstate";
         self.require(F, masks::ANY)?;
-        let s = self.take_state(F)?;
         if !existing.is_null() {
-            let p = self.known_state(F, existing)?;
-            // SAFETY: a live state of this instance (Box::into_raw, in `states`); the
-            // importer does not use it concurrently.
-            unsafe { *p = s };
-            return Ok(existing);
+            self.known_state(F, existing)?;
         }
-        let ptr = Box::into_raw(Box::new(s)) as fmi2FMUstate;
-        self.states.insert(ptr as usize);
-        Ok(ptr)
+        let s = self.take_state(F)?;
+        if existing.is_null() {
+            return Ok(self.store_state(s));
+        }
+        self.states.insert(existing as usize, s);
+        Ok(existing)
     }
 
     /// The state behind `ptr`, if this instance created it and it is not freed.
-    fn known_state(&self, func: &str, ptr: fmi2FMUstate) -> CallResult<*mut FmuState<M::State>> {
-        if ptr.is_null() || !self.states.contains(&(ptr as usize)) {
-            return Err(self.error(
+    fn known_state(&self, func: &str, ptr: fmi2FMUstate) -> CallResult<&FmuState<M::State>> {
+        self.states.get(&(ptr as usize)).ok_or_else(|| {
+            self.error(
                 func,
                 "the FMU state was not created by this instance (or was freed)",
-            ));
-        }
-        Ok(ptr as *mut FmuState<M::State>)
+            )
+        })
     }
 
-    /// `fmi2SetFMUstate`.
+    /// `fmi2SetFMUstate`: restores into a copy of the model and keeps it only if the
+    /// restore succeeds, so a refused state leaves the instance exactly as it was.
     pub fn set_fmu_state(&mut self, ptr: fmi2FMUstate) -> CallResult {
         const F: &str = "fmi2SetFMUstate";
         self.require(F, masks::ANY)?;
-        let p = self.known_state(F, ptr)?;
-        // SAFETY: a live state of this instance.
-        let s = unsafe { (*p).clone() };
-        if let Err(e) = self.model.set_state(&s.model) {
+        let s = self.known_state(F, ptr)?.clone();
+        let mut model = self.model.clone();
+        if let Err(e) = model.set_state(&s.model) {
             return Err(self.error(F, e));
         }
+        self.model = model;
         self.mode = s.mode;
         self.last_successful_time = s.last_successful_time;
+        self.start_time = s.start_time;
+        self.stop_time = s.stop_time;
         Ok(())
     }
 
@@ -792,23 +845,22 @@ impl<M: CoSimModel> Instance<M> {
         }
         self.known_state(F, ptr)?;
         self.states.remove(&(ptr as usize));
-        // SAFETY: created by Box::into_raw here and removed from `states` just now.
-        drop(unsafe { Box::from_raw(ptr as *mut FmuState<M::State>) });
         Ok(())
     }
 
     /// The serialized bytes of a state.
     pub fn serialize_fmu_state(&self, func: &str, ptr: fmi2FMUstate) -> CallResult<Vec<u8>> {
         self.require(func, masks::ANY)?;
-        let p = self.known_state(func, ptr)?;
-        // SAFETY: a live state of this instance.
-        let s = unsafe { &*p };
+        let s = self.known_state(func, ptr)?;
         let mut w = ByteWriter::new();
         w.raw(M::STATE_MAGIC);
         w.u32(STATE_FORMAT_VERSION);
         w.str(M::DESCRIPTION.guid);
         w.u8(s.mode.code());
         w.f64(s.last_successful_time);
+        w.f64(s.start_time);
+        w.u8(u8::from(s.stop_time.is_some()));
+        w.f64(s.stop_time.unwrap_or(0.0));
         M::serialize(&s.model, &mut w);
         w.raw(STATE_END);
         Ok(w.into_bytes())
@@ -824,14 +876,11 @@ impl<M: CoSimModel> Instance<M> {
         const F: &str = "fmi2DeSerializeFMUstate";
         self.require(F, masks::ANY)?;
         let state = parse_state::<M>(bytes).map_err(|e| self.error(F, e))?;
-        if !existing.is_null() && self.states.contains(&(existing as usize)) {
-            // SAFETY: a live state of this instance.
-            unsafe { *(existing as *mut FmuState<M::State>) = state };
+        if !existing.is_null() && self.states.contains_key(&(existing as usize)) {
+            self.states.insert(existing as usize, state);
             return Ok(existing);
         }
-        let ptr = Box::into_raw(Box::new(state)) as fmi2FMUstate;
-        self.states.insert(ptr as usize);
-        Ok(ptr)
+        Ok(self.store_state(state))
     }
 }
 
@@ -859,7 +908,26 @@ fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String
     let code = r.u8("instance state")?;
     let mode =
         Mode::from_code(code).ok_or_else(|| format!("corrupt FMU state: instance state {code}"))?;
-    let last_successful_time = r.f64("last successful time")?;
+    let finite = |x: f64, what: &str| {
+        if x.is_finite() {
+            Ok(x)
+        } else {
+            Err(format!("corrupt FMU state: {what} = {x}"))
+        }
+    };
+    let last_successful_time = finite(r.f64("last successful time")?, "last successful time")?;
+    let start_time = finite(r.f64("start time")?, "start time")?;
+    let has_stop = r.u8("stop time defined")?;
+    let stop = finite(r.f64("stop time")?, "stop time")?;
+    let stop_time = match has_stop {
+        0 => None,
+        1 if stop >= start_time => Some(stop),
+        _ => {
+            return Err(format!(
+                "corrupt FMU state: stop time {stop} (flag {has_stop}) before start time {start_time}"
+            ));
+        }
+    };
     let model = M::deserialize(&mut r)?;
     if r.raw(4, "end marker")? != STATE_END || r.remaining() != 0 {
         return Err("corrupt FMU state: bad end marker or trailing bytes".into());
@@ -867,17 +935,10 @@ fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String
     Ok(FmuState {
         mode,
         last_successful_time,
+        start_time,
+        stop_time,
         model,
     })
-}
-
-impl<M: CoSimModel> Drop for Instance<M> {
-    fn drop(&mut self) {
-        for p in self.states.drain() {
-            // SAFETY: every pointer in `states` came from Box::into_raw and is live.
-            drop(unsafe { Box::from_raw(p as *mut FmuState<M::State>) });
-        }
-    }
 }
 
 /// Calls the logger with "%s" and `msg` as its argument.

@@ -14,6 +14,7 @@ pub mod api;
 pub mod bytes;
 pub mod description;
 pub mod instance;
+pub mod registry;
 pub mod types;
 
 /// Exports the 34 FMI 2.0 common and Co-Simulation functions under their C names for the
