@@ -5,6 +5,7 @@ mod bench;
 mod bench_linearized;
 mod fe;
 mod fmu;
+mod frf;
 mod link;
 mod machine;
 
@@ -33,6 +34,15 @@ commands:
   machine-modes [machine options] [--json]
       linearised natural frequencies (Hz) of the whole machine at q0 (static
       equilibrium), actuators locked and with the servo, with each mode's kind.
+  frf [machine options] [--servo on|off] [--kp-theta X --kd-theta X --kp-d X --kd-d X]
+      [--from HZ --to HZ --points N] [--spacing log|linear] [--cutoff HZ] [--residual]
+      [--json] [--out DIR]
+      tool-point receptance G = X_tool/F_tool (3x3, m/N, frame {O}) of the total tooltip
+      deviation, linearised at q0 (static equilibrium): G(0), the tool-point modes (f_n,
+      zeta, modal stiffness per direction for a lobe program) and the real state-space
+      model of the modes up to --cutoff (default --to; --residual adds the static
+      residual of the others as D); DIR/frf.csv and DIR/frf.png with --out. Servo off:
+      actuators locked (link elasticity alone). Default 10 Hz .. 5 kHz, 2000 points, log.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
            [--method radau|linearized] [--refresh-distance D] [--rtol X] [--atol X]
@@ -108,6 +118,10 @@ pub fn run(argv: &[String]) -> Result<String> {
         "sweep" => link::sweep_cmd(Args::parse(rest, &flags)?),
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
+        "frf" => frf::frf_cmd(Args::parse(
+            rest,
+            &["--json", "--no-servo", "--undeformed-start", "--residual"],
+        )?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         "bench" => bench::bench_cmd(Args::parse(rest, &["--quick"])?),
         "bench-linearized" => {
