@@ -11,6 +11,7 @@
 // Tests read best as "the defaults, with one field changed".
 #![cfg_attr(test, allow(clippy::field_reassign_with_default))]
 
+pub mod cell;
 pub mod cli;
 pub mod dynamics;
 pub mod error;

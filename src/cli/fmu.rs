@@ -1,9 +1,10 @@
-//! The FMU commands: `package-fmu` (writes `target/fmu/PkmFlex.fmu`), `plot-tooltip`
+//! The FMU commands: `package-fmu` (writes `target/fmu/PkmFlex.fmu` and
+//! `target/fmu/MillingForce.fmu`), `plot-tooltip`
 //! (PNG of a tooltip CSV, e.g. from fmpy) and `bench-fmu` (cost of fmi2DoStep).
 
 use super::args::Args;
 use crate::error::{Error, Result};
-use crate::fmi::package::write_fmu;
+use crate::fmi::package::{write_fmu, write_milling_force_fmu};
 use std::path::PathBuf;
 
 /// The directory of the running executable (`target/release` for `pkm`).
@@ -14,9 +15,12 @@ fn exe_dir() -> Result<PathBuf> {
         .ok_or_else(|| Error::Io("cannot locate the pkm executable".into()))
 }
 
-/// `pkm package-fmu [--lib PATH] [--out PATH] [--no-plot]`.
+/// `pkm package-fmu [--lib PATH] [--out PATH] [--no-plot] [--milling-lib PATH]
+/// [--milling-out PATH]`: PkmFlex.fmu, and MillingForce.fmu when its library is built
+/// (`cargo build --release` of the workspace builds both).
 pub fn package_fmu_cmd(mut args: Args) -> Result<String> {
     let dir = exe_dir()?;
+    let fmu_dir = dir.join("..").join("fmu");
     let lib: PathBuf = args
         .take::<String>("--lib")?
         .map(PathBuf::from)
@@ -24,10 +28,20 @@ pub fn package_fmu_cmd(mut args: Args) -> Result<String> {
     let out: PathBuf = args
         .take::<String>("--out")?
         .map(PathBuf::from)
-        .unwrap_or_else(|| dir.join("..").join("fmu").join("PkmFlex.fmu"));
+        .unwrap_or_else(|| fmu_dir.join("PkmFlex.fmu"));
+    let milling_lib: PathBuf = args
+        .take::<String>("--milling-lib")?
+        .map(PathBuf::from)
+        .unwrap_or_else(|| dir.join("libmilling_force.so"));
+    let milling_out: PathBuf = args
+        .take::<String>("--milling-out")?
+        .map(PathBuf::from)
+        .unwrap_or_else(|| fmu_dir.join("MillingForce.fmu"));
     let plot = !args.flag("--no-plot");
     args.finish()?;
-    write_fmu(&lib, &out, plot)
+    let mut text = write_fmu(&lib, &out, plot)?;
+    text += &write_milling_force_fmu(&milling_lib, &milling_out)?;
+    Ok(text)
 }
 
 /// Reads a CSV with a header line into (column names, rows).

@@ -3,11 +3,13 @@
 pub mod args;
 mod bench;
 mod bench_linearized;
+mod cell;
 mod fe;
 mod fmu;
 mod frf;
 mod link;
 mod machine;
+pub mod ssp;
 
 use crate::error::{Error, Result};
 use args::Args;
@@ -82,11 +84,24 @@ commands:
       milling-like load (F_tool at 400 Hz tooth passing, 1 s; p = 6: 0.1 s) at p = 2
       and 6, real-time factors and errors against Radau at rtol 1e-10; and the range
       of the linearized method (slider force against error and indicator).
-  package-fmu [--lib PATH] [--out PATH] [--no-plot]
-      writes the FMI 2.0 Co-Simulation FMU (default target/fmu/PkmFlex.fmu next to
-      this executable's target/release) from the cdylib (default
-      target/release/libpkm_flex.so: run `cargo build --release` first), with
-      documentation/index.html and a plot of the default experiment.
+  bench-cell [--stop S] [--step H] [--depth MM] [--speed RPM] [--lib PATH]
+             [--milling-lib PATH] [--method linearized|radau|both]
+      the milling cell (PkmFlex.so + MillingForce.so through their C API, our fixed-step
+      master): simulated seconds per wall second for both solver methods and both holds
+      of the force. Defaults: 0.05 s, h = 1e-5 s, 0.05 mm at 30000 rpm.
+  package-fmu [--lib PATH] [--out PATH] [--no-plot] [--milling-lib PATH] [--milling-out PATH]
+      writes the FMI 2.0 Co-Simulation FMUs (default target/fmu/PkmFlex.fmu and
+      target/fmu/MillingForce.fmu next to this executable's target/release) from their
+      cdylibs (default target/release/libpkm_flex.so and libmilling_force.so: run
+      `cargo build --release` first), with documentation/index.html and, for PkmFlex,
+      a plot of the default experiment.
+  package-ssp [--fmu-dir DIR] [--out PATH] [--depth M] [--speed RPM] [--stop S] [--step S]
+      writes the milling cell (MILLING.md Sec. 5) as SSP 1.0, DIR/MillingCell.ssp (default
+      DIR: target/fmu next to this executable's target/release), from DIR/PkmFlex.fmu
+      and DIR/MillingForce.fmu: MillingForce.F_tool -> PkmFlex.F_tool, PkmFlex
+      tool.deviation -> MillingForce.dr, damping.zeta = 0.02, solver.method = 2
+      (linearized), the MillingForce defaults, a_p = M (default 0.1 mm), and a
+      DefaultExperiment 0 to S = 0.1 s with a fixed step of 1e-5 s (OSP annotation).
   plot-tooltip --csv FILE --out PNG [--label TEXT]
       PNG of the elastic tooltip response tool.dr - tool.dr(0) from a CSV with the
       columns time, tool.dr[1], tool.dr[2], tool.dr[3] (e.g. written from fmpy).
@@ -133,7 +148,9 @@ pub fn run(argv: &[String]) -> Result<String> {
         "shape-study" => fe::shape_study_cmd(Args::parse(rest, &flags)?),
         "plot-tooltip" => fmu::plot_tooltip_cmd(Args::parse(rest, &[])?),
         "bench-fmu" => fmu::bench_fmu_cmd(Args::parse(rest, &[])?),
+        "bench-cell" => cell::bench_cell_cmd(Args::parse(rest, &[])?),
         "package-fmu" => fmu::package_fmu_cmd(Args::parse(rest, &["--no-plot"])?),
+        "package-ssp" => ssp::package_ssp_cmd(Args::parse(rest, &[])?),
         other => Err(Error::parameter(
             "command",
             format!("'{other}'"),

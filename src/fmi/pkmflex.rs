@@ -121,6 +121,8 @@ pub struct PkmFlex {
     built: Option<Built>,
     /// Warnings of the linearized method from the last step.
     warnings: Vec<String>,
+    /// Statistics of the last step (for logAll).
+    last_stats: StepStats,
 }
 
 /// The items of the Integer-coded choices, value k + 1 for item k, as the descriptions in
@@ -507,6 +509,7 @@ impl CoSimModel for PkmFlex {
             },
             built: None,
             warnings: Vec::new(),
+            last_stats: StepStats::default(),
         }
     }
 
@@ -580,7 +583,7 @@ impl CoSimModel for PkmFlex {
         ))
     }
 
-    fn do_step(&mut self, t: f64, h: f64) -> Result<String, String> {
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
         let sim = self.simulator()?;
         sim.set_inputs(l).map_err(msg)?;
@@ -594,10 +597,16 @@ impl CoSimModel for PkmFlex {
         self.core.derivatives = [0.0; INPUTS];
         self.core.outputs = None;
         self.warnings = warnings;
-        Ok(format!(
+        self.last_stats = stats;
+        Ok(())
+    }
+
+    fn step_summary(&self, t: f64, h: f64) -> String {
+        let stats = &self.last_stats;
+        format!(
             "fmi2DoStep({t}, {h}): {} steps ({} rejected), {} rhs evaluations, {} Jacobians",
             stats.steps, stats.rejected, stats.rhs_evals, stats.jac_evals
-        ))
+        )
     }
 
     fn take_warnings(&mut self) -> Vec<String> {

@@ -63,8 +63,12 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>);
     /// `fmi2ExitInitializationMode`: builds the model; returns a message to log as event.
     fn exit_initialization(&mut self) -> Result<String, String>;
-    /// `fmi2DoStep`; on success a message for logAll, on failure the state is unchanged.
-    fn do_step(&mut self, t: f64, h: f64) -> Result<String, String>;
+    /// `fmi2DoStep`; on failure the state is unchanged.
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), String>;
+    /// What the last step did, for logAll (only formatted when logAll is on).
+    fn step_summary(&self, t: f64, h: f64) -> String {
+        format!("fmi2DoStep({t}, {h})")
+    }
     /// Warnings of the last step, to be logged in logStatusWarning (the step still
     /// succeeded).
     fn take_warnings(&mut self) -> Vec<String> {
@@ -360,6 +364,11 @@ impl<M: CoSimModel> Instance<M> {
     /// Enters the error state (after a panic caught at the C boundary).
     pub fn enter_error(&mut self) {
         self.mode = Error;
+    }
+
+    /// Whether `category` is logged.
+    pub fn enabled(&self, category: Category) -> bool {
+        self.categories[category.position(M::DESCRIPTION)]
     }
 
     /// Logs `msg` with `status` in `category` if that category is enabled. The message is
@@ -718,9 +727,11 @@ impl<M: CoSimModel> Instance<M> {
             ));
         }
         match self.model.do_step(t, h) {
-            Ok(msg) => {
+            Ok(()) => {
                 self.last_successful_time = t + h;
-                self.log(FMI2_OK, Category::All, &msg);
+                if self.enabled(Category::All) {
+                    self.log(FMI2_OK, Category::All, &self.model.step_summary(t, h));
+                }
                 for w in self.model.take_warnings() {
                     if let Some(text) = self.warnings.record(&w) {
                         self.log(FMI2_WARNING, Category::Warning, &format!("{F}: {text}"));
