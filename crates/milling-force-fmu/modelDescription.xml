@@ -171,12 +171,12 @@
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="7" dependencies="1 2 4 6"/>
-      <Unknown index="8" dependencies="1 2 4 6"/>
-      <Unknown index="9" dependencies="1 2 4 6"/>
-      <Unknown index="10" dependencies="1 2 4 5 6"/>
-      <Unknown index="11" dependencies="1 2 4 6"/>
-      <Unknown index="12" dependencies="1 2 4 6"/>
+      <Unknown index="7" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="8" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="9" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="10" dependencies="1 2 4 5 6" dependenciesKind="dependent dependent dependent dependent dependent"/>
+      <Unknown index="11" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="12" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="7"/>
