@@ -29,6 +29,50 @@ pub enum Value {
     String(String),
 }
 
+impl Value {
+    /// The Real, or NaN for another type (the instance checks types before a model
+    /// sees a value, so a model's setter can take this as given).
+    pub fn real(&self) -> f64 {
+        match self {
+            Value::Real(x) => *x,
+            _ => f64::NAN,
+        }
+    }
+
+    /// The Integer, or `i32::MIN` for another type.
+    pub fn int(&self) -> i32 {
+        match self {
+            Value::Integer(x) => *x,
+            _ => i32::MIN,
+        }
+    }
+
+    /// The Boolean (false for another type).
+    pub fn boolean(&self) -> bool {
+        matches!(self, Value::Boolean(true))
+    }
+
+    /// The String (empty for another type).
+    pub fn string(&self) -> String {
+        match self {
+            Value::String(s) => s.clone(),
+            _ => String::new(),
+        }
+    }
+}
+
+impl From<crate::description::Start> for Value {
+    fn from(s: crate::description::Start) -> Self {
+        use crate::description::Start;
+        match s {
+            Start::Real(x) => Value::Real(x),
+            Start::Integer(x) => Value::Integer(x),
+            Start::Boolean(x) => Value::Boolean(x),
+            Start::String(x) => Value::String(x.to_string()),
+        }
+    }
+}
+
 /// The model behind an instance. Errors are messages naming the variable and value.
 pub trait CoSimModel: Sized + Clone + Send + 'static {
     /// The enum with one variant per variable, generated from the XML.

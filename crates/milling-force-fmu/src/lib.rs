@@ -22,7 +22,7 @@ use milling::cutter::{
 };
 use milling::force::{Inputs, MillingForceModel, MillingState, ModelOptions, Outputs};
 
-use variables::{Start, VARIABLES, Var, Variable};
+use variables::{VARIABLES, Var, Variable};
 
 fmi_export::export_fmi2!(MillingForce);
 
@@ -77,7 +77,7 @@ impl Parameters {
         let mut inputs = Inputs::default();
         for v in VARIABLES {
             if let Some(s) = v.start {
-                write(&mut p, &mut inputs, v.var, &start_value(s));
+                write(&mut p, &mut inputs, v.var, &Value::from(s));
             }
         }
         p
@@ -162,57 +162,30 @@ fn fmu_names(e: MillingError) -> String {
         .fold(text, |t, (from, to)| t.replacen(from, to, 1))
 }
 
-fn real(v: &Value) -> f64 {
-    match v {
-        Value::Real(x) => *x,
-        _ => f64::NAN,
-    }
-}
-
-fn int(v: &Value) -> i32 {
-    match v {
-        Value::Integer(x) => *x,
-        _ => i32::MIN,
-    }
-}
-
-fn start_value(s: Start) -> Value {
-    match s {
-        Start::Real(x) => Value::Real(x),
-        Start::Integer(x) => Value::Integer(x),
-        Start::Boolean(x) => Value::Boolean(x),
-        Start::String(x) => Value::String(x.to_string()),
-    }
-}
-
 /// Writes an input or parameter.
 fn write(p: &mut Parameters, inputs: &mut Inputs, var: Var, v: &Value) {
     match var {
-        Var::dr(i) => inputs.dr[i] = real(v),
-        Var::a_p => inputs.a_p = real(v),
-        Var::n => inputs.n = real(v),
-        Var::f_z => inputs.f_z = real(v),
+        Var::dr(i) => inputs.dr[i] = v.real(),
+        Var::a_p => inputs.a_p = v.real(),
+        Var::n => inputs.n = v.real(),
+        Var::f_z => inputs.f_z = v.real(),
         Var::F_tool(_) | Var::power | Var::h_max | Var::teeth_in_cut => {} // refused by the instance
-        Var::teeth => p.teeth = int(v),
-        Var::D => p.diameter = real(v),
-        Var::helix => p.helix = real(v),
-        Var::pitch => {
-            if let Value::String(s) = v {
-                p.pitch = s.clone();
-            }
-        }
-        Var::immersion => p.immersion = real(v),
-        Var::up_milling => p.up_milling = matches!(v, Value::Boolean(true)),
-        Var::feed_angle => p.feed_angle = real(v),
-        Var::K_tc => p.coefficients.k_tc = real(v),
-        Var::K_te => p.coefficients.k_te = real(v),
-        Var::K_rc => p.coefficients.k_rc = real(v),
-        Var::K_re => p.coefficients.k_re = real(v),
-        Var::K_ac => p.coefficients.k_ac = real(v),
-        Var::K_ae => p.coefficients.k_ae = real(v),
-        Var::slices => p.slices = int(v),
-        Var::runout_offset => p.runout_offset = real(v),
-        Var::runout_angle => p.runout_angle = real(v),
+        Var::teeth => p.teeth = v.int(),
+        Var::D => p.diameter = v.real(),
+        Var::helix => p.helix = v.real(),
+        Var::pitch => p.pitch = v.string(),
+        Var::immersion => p.immersion = v.real(),
+        Var::up_milling => p.up_milling = v.boolean(),
+        Var::feed_angle => p.feed_angle = v.real(),
+        Var::K_tc => p.coefficients.k_tc = v.real(),
+        Var::K_te => p.coefficients.k_te = v.real(),
+        Var::K_rc => p.coefficients.k_rc = v.real(),
+        Var::K_re => p.coefficients.k_re = v.real(),
+        Var::K_ac => p.coefficients.k_ac = v.real(),
+        Var::K_ae => p.coefficients.k_ae = v.real(),
+        Var::slices => p.slices = v.int(),
+        Var::runout_offset => p.runout_offset = v.real(),
+        Var::runout_angle => p.runout_angle = v.real(),
     }
 }
 
@@ -277,7 +250,7 @@ impl CoSimModel for MillingForce {
                     if let (Some(s), fmi_export::description::Causality::Input) =
                         (v.start, v.causality)
                     {
-                        write(&mut p, &mut i, v.var, &start_value(s));
+                        write(&mut p, &mut i, v.var, &Value::from(s));
                     }
                 }
                 i
