@@ -5,6 +5,7 @@
 use super::args::Args;
 use super::machine::machine_parameters;
 use crate::dynamics::MachineModel;
+use crate::dynamics::MachineParameters;
 use crate::dynamics::frf::{
     C64, ResidualCorrection, ToolPointModel, ToolPointModes, ToolPointSystem,
 };
@@ -106,10 +107,11 @@ fn actuator_condition(args: &mut Args) -> Result<Option<bool>> {
     }
 }
 
-/// `pkm frf`.
-pub fn frf_cmd(mut args: Args) -> Result<String> {
-    let servo_opt = actuator_condition(&mut args)?;
-    let mut p = machine_parameters(&mut args)?;
+/// The machine of the tool-point commands: the machine options, `--servo on|off` and the
+/// servo gains, about the static equilibrium (`pkm frf`, `pkm lobes --machine`).
+pub(super) fn tool_point_parameters(args: &mut Args) -> Result<MachineParameters> {
+    let servo_opt = actuator_condition(args)?;
+    let mut p = machine_parameters(args)?;
     if !p.static_equilibrium {
         return Err(Error::parameter(
             "--undeformed-start",
@@ -140,6 +142,12 @@ pub fn frf_cmd(mut args: Args) -> Result<String> {
         }
     }
     p.validate()?;
+    Ok(p)
+}
+
+/// `pkm frf`.
+pub fn frf_cmd(mut args: Args) -> Result<String> {
+    let p = tool_point_parameters(&mut args)?;
     let grid = Grid::from_args(&mut args)?;
     let cutoff = args.take_f64("--cutoff")?.unwrap_or(grid.to);
     if cutoff <= 0.0 {

@@ -8,6 +8,7 @@ mod fe;
 mod fmu;
 mod frf;
 mod link;
+mod lobes;
 mod machine;
 pub mod ssp;
 
@@ -45,6 +46,20 @@ commands:
       model of the modes up to --cutoff (default --to; --residual adds the static
       residual of the others as D); DIR/frf.csv and DIR/frf.png with --out. Servo off:
       actuators locked (link elasticity alone). Default 10 Hz .. 5 kHz, 2000 points, log.
+  lobes (--modes-x f:zeta:k[,f:zeta:k...] [--modes-y ...] [--modes-z ...]
+         | --machine [machine options] [--servo on|off] [--cutoff HZ])
+        [--teeth N] [--diameter M] [--helix DEG] [--immersion A] [--up|--down]
+        [--feed-angle DEG] [--kt N/M2] [--kr N/M2] [--ka N/M2] [--rpm FROM:TO:COUNT]
+        [--method sd|fd] [--steps M] [--depth-max M] [--threads T] [--json] [--out DIR]
+      chatter stability lobes a_lim(n) of a tool-point structure (modes per direction:
+      Hz : damping ratio : modal stiffness N/m; or --machine: the machine linearised at
+      --pose, all modes up to --cutoff, default 5000 Hz, x, y, z coupled, as pkm frf) by
+      the zero-order approximation and by
+      semi- (sd, default) or full (fd) discretisation with M steps per tooth period
+      (default 40), lowest critical depth up to --depth-max (default 0.01 m), chatter
+      frequency and kind (hopf/flip); DIR/lobes.csv and DIR/lobes.png with --out.
+      Defaults: N = 2, D = 2 mm, straight flutes, slotting (A = a_e/D = 1), down-milling,
+      feed along x, Al7075 K_tc, K_rc, K_ac (MILLING.md), 5000:25000:401 rpm.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
            [--method radau|linearized] [--refresh-distance D] [--rtol X] [--atol X]
@@ -133,6 +148,7 @@ pub fn run(argv: &[String]) -> Result<String> {
         "sweep" => link::sweep_cmd(Args::parse(rest, &flags)?),
         "recommend" => link::recommend_cmd(Args::parse(rest, &flags)?),
         "machine-modes" => machine::machine_modes_cmd(Args::parse(rest, &machine_flags)?),
+        "lobes" => lobes::lobes_cmd(Args::parse(rest, &lobes::FLAGS)?),
         "frf" => frf::frf_cmd(Args::parse(
             rest,
             &["--json", "--no-servo", "--undeformed-start", "--residual"],
