@@ -492,15 +492,67 @@
       <Real unit="m" start="1e-05" min="1e-09"/>
     </ScalarVariable>
     <!-- 102 -->
-    <ScalarVariable name="tool.deviation[1]" valueReference="101" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), x" causality="output" variability="continuous">
+    <ScalarVariable name="tool.deviation[1]" valueReference="101" description="Tooltip position minus the commanded tooltip position tool.r_command (the initial tooltip while no motion is commanded): servo compliance, tracking error and link elasticity together, without the commanded motion itself; what a cutting-force model regenerates on (MILLING.md), x" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
     <!-- 103 -->
-    <ScalarVariable name="tool.deviation[2]" valueReference="102" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), y" causality="output" variability="continuous">
+    <ScalarVariable name="tool.deviation[2]" valueReference="102" description="Tooltip position minus the commanded tooltip position tool.r_command (the initial tooltip while no motion is commanded): servo compliance, tracking error and link elasticity together, without the commanded motion itself; what a cutting-force model regenerates on (MILLING.md), y" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
     <!-- 104 -->
-    <ScalarVariable name="tool.deviation[3]" valueReference="103" description="Tooltip position minus the commanded tooltip position (the initial tooltip while no motion is commanded): servo compliance and link elasticity together, what a cutting-force model regenerates on (MILLING.md), z" causality="output" variability="continuous">
+    <ScalarVariable name="tool.deviation[3]" valueReference="103" description="Tooltip position minus the commanded tooltip position tool.r_command (the initial tooltip while no motion is commanded): servo compliance, tracking error and link elasticity together, without the commanded motion itself; what a cutting-force model regenerates on (MILLING.md), z" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 105 -->
+    <ScalarVariable name="tool.r_cmd[1]" valueReference="104" description="Commanded tool position as an offset from its initial position, frame O, x (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 106 -->
+    <ScalarVariable name="tool.r_cmd[2]" valueReference="105" description="Commanded tool position as an offset from its initial position, frame O, y (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 107 -->
+    <ScalarVariable name="tool.r_cmd[3]" valueReference="106" description="Commanded tool position as an offset from its initial position, frame O, z (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 108 -->
+    <ScalarVariable name="q_cmd.theta[1]" valueReference="107" description="Setpoint of circular actuator 1 as an offset from q0.theta[1], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="rad" displayUnit="deg" start="0.0"/>
+    </ScalarVariable>
+    <!-- 109 -->
+    <ScalarVariable name="q_cmd.theta[2]" valueReference="108" description="Setpoint of circular actuator 2 as an offset from q0.theta[2], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="rad" displayUnit="deg" start="0.0"/>
+    </ScalarVariable>
+    <!-- 110 -->
+    <ScalarVariable name="q_cmd.theta[3]" valueReference="109" description="Setpoint of circular actuator 3 as an offset from q0.theta[3], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="rad" displayUnit="deg" start="0.0"/>
+    </ScalarVariable>
+    <!-- 111 -->
+    <ScalarVariable name="q_cmd.d[1]" valueReference="110" description="Setpoint of vertical actuator 1 as an offset from q0.d[1], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 112 -->
+    <ScalarVariable name="q_cmd.d[2]" valueReference="111" description="Setpoint of vertical actuator 2 as an offset from q0.d[2], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 113 -->
+    <ScalarVariable name="q_cmd.d[3]" valueReference="112" description="Setpoint of vertical actuator 3 as an offset from q0.d[3], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
+      <Real unit="m" start="0.0"/>
+    </ScalarVariable>
+    <!-- 114 -->
+    <ScalarVariable name="servo.gravity_grid" valueReference="113" description="Anchor spacing (m or rad, per actuated coordinate) of the servo's gravity compensation tau_g(q_ref): exact static solve at the grid points, linear extrapolation with its gradient in between" causality="parameter" variability="fixed">
+      <Real unit="m" start="0.001" min="1e-06"/>
+    </ScalarVariable>
+    <!-- 115 -->
+    <ScalarVariable name="tool.r_command[1]" valueReference="114" description="Commanded tooltip position in frame O, x: the rigid tooltip of the commanded pose plus the tooltip's static deflection offset at t = 0 (the initial tooltip while no motion is commanded); tool.deviation = tool.r - tool.r_command" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 116 -->
+    <ScalarVariable name="tool.r_command[2]" valueReference="115" description="Commanded tooltip position in frame O, y: the rigid tooltip of the commanded pose plus the tooltip's static deflection offset at t = 0 (the initial tooltip while no motion is commanded); tool.deviation = tool.r - tool.r_command" causality="output" variability="continuous">
+      <Real unit="m"/>
+    </ScalarVariable>
+    <!-- 117 -->
+    <ScalarVariable name="tool.r_command[3]" valueReference="116" description="Commanded tooltip position in frame O, z: the rigid tooltip of the commanded pose plus the tooltip's static deflection offset at t = 0 (the initial tooltip while no motion is commanded); tool.deviation = tool.r - tool.r_command" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
   </ModelVariables>
@@ -515,9 +567,9 @@
       <Unknown index="16" dependencies=""/>
       <Unknown index="17" dependencies=""/>
       <Unknown index="18" dependencies=""/>
-      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8 9" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
-      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8 9" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="19" dependencies="1 2 3 4 5 6 7 8 9 105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="20" dependencies="1 2 3 4 5 6 7 8 9 105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="21" dependencies="1 2 3 4 5 6 7 8 9 105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
       <Unknown index="22" dependencies=""/>
       <Unknown index="23" dependencies=""/>
       <Unknown index="24" dependencies=""/>
@@ -542,9 +594,12 @@
       <Unknown index="43" dependencies=""/>
       <Unknown index="44" dependencies=""/>
       <Unknown index="45" dependencies=""/>
-      <Unknown index="102" dependencies=""/>
-      <Unknown index="103" dependencies=""/>
-      <Unknown index="104" dependencies=""/>
+      <Unknown index="102" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="103" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="104" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="115" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="116" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="117" dependencies="105 106 107 108 109 110 111 112 113" dependenciesKind="dependent dependent dependent dependent dependent dependent dependent dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="10"/>
@@ -599,6 +654,9 @@
       <Unknown index="102"/>
       <Unknown index="103"/>
       <Unknown index="104"/>
+      <Unknown index="115"/>
+      <Unknown index="116"/>
+      <Unknown index="117"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -58,27 +58,27 @@
   <ModelVariables>
     <!-- 1 -->
     <ScalarVariable name="dr[1]" valueReference="0" description="Tool displacement relative to the workpiece in frame O, x: connect PkmFlex tool.deviation[1] (the total tooltip deviation); x and y enter the chip thickness" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 2 -->
     <ScalarVariable name="dr[2]" valueReference="1" description="Tool displacement relative to the workpiece in frame O, y: connect PkmFlex tool.deviation[2] (the total tooltip deviation); x and y enter the chip thickness" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 3 -->
     <ScalarVariable name="dr[3]" valueReference="2" description="Tool displacement relative to the workpiece in frame O, z: connect PkmFlex tool.deviation[3] (the total tooltip deviation); x and y enter the chip thickness" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 4 -->
     <ScalarVariable name="a_p" valueReference="3" description="Axial depth of cut (0: out of the cut); a master may ramp it in and out" causality="input" variability="continuous">
-      <Real unit="m" start="0.0" min="0.0"/>
+      <Real unit="m" start="0.0" min="0.0" max="0.1"/>
     </ScalarVariable>
     <!-- 5 -->
     <ScalarVariable name="n" valueReference="4" description="Spindle speed; the spindle angle is its integral, and the previous tooth passage is found from the angle history" causality="input" variability="continuous">
-      <Real unit="rpm" start="30000.0" min="0.0"/>
+      <Real unit="rpm" start="30000.0" min="0.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 6 -->
     <ScalarVariable name="f_z" valueReference="5" description="Feed per tooth" causality="input" variability="continuous">
-      <Real unit="m" start="5e-06" min="0.0"/>
+      <Real unit="m" start="5e-06" min="0.0" max="0.01"/>
     </ScalarVariable>
     <!-- 7 -->
     <ScalarVariable name="F_tool[1]" valueReference="6" description="Cutting force on the tool in frame O, x: connect to PkmFlex F_tool[1]" causality="output" variability="continuous">
@@ -110,11 +110,11 @@
     </ScalarVariable>
     <!-- 14 -->
     <ScalarVariable name="D" valueReference="13" description="Tool diameter" causality="parameter" variability="fixed">
-      <Real unit="m" start="0.002" min="0.0"/>
+      <Real unit="m" start="0.002" min="1e-06" max="1.0"/>
     </ScalarVariable>
     <!-- 15 -->
     <ScalarVariable name="helix" valueReference="14" description="Helix angle beta (0: straight flutes)" causality="parameter" variability="fixed">
-      <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.5235987755982988" min="-1.5" max="1.5"/>
     </ScalarVariable>
     <!-- 16 -->
     <ScalarVariable name="pitch" valueReference="15" description="Pitch angles between consecutive teeth in deg, comma-separated (N values summing to 360); empty: uniform pitch" causality="parameter" variability="fixed">
@@ -130,31 +130,31 @@
     </ScalarVariable>
     <!-- 19 -->
     <ScalarVariable name="feed_angle" valueReference="18" description="Feed direction psi: angle of the feed x_F from x of frame O, in the xy plane" causality="parameter" variability="fixed">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
     <!-- 20 -->
     <ScalarVariable name="K_tc" valueReference="19" description="Tangential cutting coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m2" start="767010000.0"/>
+      <Real unit="N/m2" start="767010000.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 21 -->
     <ScalarVariable name="K_te" valueReference="20" description="Tangential edge coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m" start="27700.0"/>
+      <Real unit="N/m" start="27700.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 22 -->
     <ScalarVariable name="K_rc" valueReference="21" description="Radial cutting coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m2" start="168800000.0"/>
+      <Real unit="N/m2" start="168800000.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 23 -->
     <ScalarVariable name="K_re" valueReference="22" description="Radial edge coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m" start="26600.0"/>
+      <Real unit="N/m" start="26600.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 24 -->
     <ScalarVariable name="K_ac" valueReference="23" description="Axial cutting coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m2" start="222000000.0"/>
+      <Real unit="N/m2" start="222000000.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 25 -->
     <ScalarVariable name="K_ae" valueReference="24" description="Axial edge coefficient (default Al7075-T6, MILLING.md)" causality="parameter" variability="fixed">
-      <Real unit="N/m" start="700.0"/>
+      <Real unit="N/m" start="700.0" min="-1e13" max="1e13"/>
     </ScalarVariable>
     <!-- 26 -->
     <ScalarVariable name="slices" valueReference="25" description="Number of axial slices (disc elements) of the cut; 0: automatic, from the helix lag" causality="parameter" variability="fixed">
@@ -162,11 +162,11 @@
     </ScalarVariable>
     <!-- 27 -->
     <ScalarVariable name="runout.offset" valueReference="26" description="Radial runout: offset of the tool axis from the spindle axis" causality="parameter" variability="fixed">
-      <Real unit="m" start="0.0" min="0.0"/>
+      <Real unit="m" start="0.0" min="0.0" max="0.01"/>
     </ScalarVariable>
     <!-- 28 -->
     <ScalarVariable name="runout.angle" valueReference="27" description="Radial runout: angle of the offset, from tooth 1" causality="parameter" variability="fixed">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>

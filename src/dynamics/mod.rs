@@ -5,7 +5,9 @@ pub mod frf;
 pub mod modal;
 pub mod model;
 pub mod params;
+pub mod servo;
 pub mod statics;
 
 pub use model::{Loads, MachineModel, Workspace};
+pub use servo::{GravityCompensation, PoseCommand, ServoTarget};
 pub use params::{MachineParameters, Masses, Servo, ShapeChoice, TipInertia};

@@ -9,6 +9,7 @@
 //! dependent rates, three small link blocks and one n_u×n_u Cholesky solve.
 
 use super::params::MachineParameters;
+use super::servo::ServoTarget;
 use crate::error::{Error, Result};
 use crate::link::integrals::{ShapeIntegrals, gram_with_rigid};
 use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
@@ -281,14 +282,22 @@ impl MachineModel {
         q
     }
 
-    /// Servo and actuator generalized forces on q_a.
-    fn actuator_forces(&self, q: &[f64], u: &[f64], loads: &Loads) -> [f64; ACTUATED] {
+    /// Servo and actuator generalized forces on q_a: τ = Kp (q_ref − q_a) +
+    /// Kd (q̇_ref − q̇_a) + τ_g(q_ref) + inputs (`dynamics::servo`).
+    fn actuator_forces(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        target: &ServoTarget,
+    ) -> [f64; ACTUATED] {
         let s = &self.params.servo;
         let rb = self.params.geometry.base_radius;
         let mut tau = [0.0; ACTUATED];
         for (k, t) in tau.iter_mut().enumerate() {
             let servo = if s.enabled {
-                s.kp(k) * (self.params.q0[k] - q[k]) - s.kd(k) * u[k] + self.tau_g[k]
+                s.kp(k) * (target.q[k] - q[k]) - s.kd(k) * (u[k] - target.q_dot[k])
+                    + target.tau_g[k]
             } else {
                 0.0
             };
@@ -326,6 +335,7 @@ impl MachineModel {
         q: &[f64],
         u: &[f64],
         loads: &Loads,
+        target: &ServoTarget,
         dep: &mut DependentState,
         ws: &mut Workspace,
     ) -> Result<(Vec9, Vec9)> {
@@ -478,7 +488,7 @@ impl MachineModel {
         // Carriage + column at A_i, slider at C_i; actuators and servo.
         let ms = &self.params.masses;
         let rb = self.params.geometry.base_radius;
-        let tau = self.actuator_forces(q, u, loads);
+        let tau = self.actuator_forces(q, u, loads, target);
         for i in 0..CHAINS {
             let (t, d) = (theta_index(i), d_index(i));
             ws.mass[(t, t)] += (ms.carriage + ms.column + ms.slider) * rb * rb;
@@ -516,7 +526,22 @@ impl MachineModel {
         ws: &mut Workspace,
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
-        let (v_dep, gamma) = self.assemble(q, u, loads, dep, ws)?;
+        self.accelerations_with(q, u, loads, &ServoTarget::hold(self), dep, ws, u_dot)
+    }
+
+    /// [`MachineModel::accelerations`] with the servo tracking `target`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn accelerations_with(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        target: &ServoTarget,
+        dep: &mut DependentState,
+        ws: &mut Workspace,
+        u_dot: &mut [f64],
+    ) -> Result<MotionSnapshot> {
+        let (v_dep, gamma) = self.assemble(q, u, loads, target, dep, ws)?;
         ws.chol.copy_from(&ws.mass);
         ws.u_dot.copy_from(&ws.force);
         if !cholesky_solve_in_place(&mut ws.chol, ws.u_dot.as_mut_slice()) {
@@ -541,7 +566,14 @@ impl MachineModel {
     pub fn mass_matrix(&self, q: &[f64], dep: &mut DependentState) -> Result<DMatrix<f64>> {
         let mut ws = self.workspace();
         let u = vec![0.0; self.dofs()];
-        self.assemble(q, &u, &Loads::default(), dep, &mut ws)?;
+        self.assemble(
+            q,
+            &u,
+            &Loads::default(),
+            &ServoTarget::hold(self),
+            dep,
+            &mut ws,
+        )?;
         Ok(ws.mass)
     }
 
@@ -553,8 +585,20 @@ impl MachineModel {
         loads: &Loads,
         dep: &mut DependentState,
     ) -> Result<DVector<f64>> {
+        self.generalized_force_with(q, u, loads, &ServoTarget::hold(self), dep)
+    }
+
+    /// [`MachineModel::generalized_force`] with the servo tracking `target`.
+    pub fn generalized_force_with(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        target: &ServoTarget,
+        dep: &mut DependentState,
+    ) -> Result<DVector<f64>> {
         let mut ws = self.workspace();
-        self.assemble(q, u, loads, dep, &mut ws)?;
+        self.assemble(q, u, loads, target, dep, &mut ws)?;
         Ok(ws.force)
     }
 

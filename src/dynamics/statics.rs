@@ -3,6 +3,7 @@
 //! makes (q0, q_f*) an equilibrium (FMU.md `servo.*`).
 
 use super::model::{Loads, MachineModel};
+use super::servo::ServoTarget;
 use crate::error::{Error, Result};
 use crate::mechanism::ACTUATED;
 use nalgebra::DVector;
@@ -14,6 +15,11 @@ const MAX_ITERATIONS: usize = 100;
 /// with the actuators held at q0), by the fixed-point iteration q_f ← K_f⁻¹ Q_f(q_f),
 /// which contracts fast because gravity depends only weakly on the deflection.
 pub fn static_deflection(model: &MachineModel) -> Result<Vec<f64>> {
+    static_deflection_at(model, &model.params.q0)
+}
+
+/// The static deflection q_f* of [`static_deflection`] with the actuators held at `q_a`.
+pub fn static_deflection_at(model: &MachineModel, q_a: &[f64; ACTUATED]) -> Result<Vec<f64>> {
     let n = model.dofs();
     let nf = model.layout().modal();
     let zero = vec![0.0; n];
@@ -21,7 +27,8 @@ pub fn static_deflection(model: &MachineModel) -> Result<Vec<f64>> {
         model.link_stiffness().clone().cholesky().ok_or_else(|| {
             Error::Numerical("link stiffness K_f is not positive definite".into())
         })?;
-    let mut q = model.configuration(&vec![0.0; n - ACTUATED]);
+    let mut q = q_a.to_vec();
+    q.extend(std::iter::repeat_n(0.0, n - ACTUATED));
     let mut dep = model.mechanism.initial_guess(&q);
     for _ in 0..MAX_ITERATIONS {
         let f = model.generalized_force(&q, &zero, &Loads::default(), &mut dep)?;
@@ -50,15 +57,28 @@ pub fn static_deflection(model: &MachineModel) -> Result<Vec<f64>> {
 /// τ_g = −Q_a(q0, q_f*, u = 0): the constant actuator force that holds the machine at
 /// q0 with the links at their static deflection.
 pub fn servo_gravity_force(model: &MachineModel) -> Result<[f64; ACTUATED]> {
-    let qf = static_deflection(model)?;
-    let q = model.configuration(&qf);
+    gravity_force_at(model, &model.params.q0)
+}
+
+/// τ_g(q_a) = −Q_a(q_a, q_f*(q_a), u = 0) without the servo: the actuator force that holds
+/// the machine at rest at q_a with the links at their static deflection there (the
+/// gravity compensation of a moving setpoint, `dynamics::servo`).
+pub fn gravity_force_at(model: &MachineModel, q_a: &[f64; ACTUATED]) -> Result<[f64; ACTUATED]> {
+    let qf = static_deflection_at(model, q_a)?;
+    let mut q = q_a.to_vec();
+    q.extend_from_slice(&qf);
     let zero = vec![0.0; model.dofs()];
     let mut dep = model.mechanism.initial_guess(&q);
-    // With τ_g not yet known the servo contributes Kp·0 − Kd·0 + τ_g(current) at q0.
-    let f = model.generalized_force(&q, &zero, &Loads::default(), &mut dep)?;
+    // The servo aimed at q_a itself with no feed-forward contributes Kp·0 − Kd·0 + 0.
+    let target = ServoTarget {
+        q: *q_a,
+        q_dot: [0.0; ACTUATED],
+        tau_g: [0.0; ACTUATED],
+    };
+    let f = model.generalized_force_with(&q, &zero, &Loads::default(), &target, &mut dep)?;
     let mut tau = [0.0; ACTUATED];
     for (k, t) in tau.iter_mut().enumerate() {
-        *t = model.tau_g[k] - f[k];
+        *t = 0.0 - f[k];
     }
     Ok(tau)
 }

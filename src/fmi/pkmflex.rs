@@ -25,11 +25,15 @@ use crate::simulation::linearized::{
 };
 use crate::simulation::machine_plant::EnergyModel;
 use crate::simulation::outputs::OUTPUT_VALUES;
+use crate::simulation::reference::{COMMAND_VALUES, Command};
 use crate::simulation::simulator::LinearState;
 use crate::simulation::{MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions};
 
-/// Number of Real inputs (F_theta, F_d, F_tool).
-const INPUTS: usize = 9;
+/// Number of Real inputs: the loads F_theta, F_d, F_tool (0..9), then the commanded
+/// motion tool.r_cmd, q_cmd.theta, q_cmd.d (9..18).
+const INPUTS: usize = 9 + COMMAND_VALUES;
+/// Index of the first command input.
+const COMMAND: usize = 9;
 /// Entries of `link.f_in` / `link.f_out`.
 const FREQUENCIES: usize = MAX_MODES;
 
@@ -205,6 +209,10 @@ fn start_value(s: Start) -> Value {
     }
 }
 
+fn command(a: &[f64; INPUTS]) -> Command {
+    Command::from_array(&a[COMMAND..])
+}
+
 fn loads(a: &[f64; INPUTS]) -> Loads {
     Loads {
         f_theta: [a[0], a[1], a[2]],
@@ -278,8 +286,13 @@ impl PkmFlex {
             Var::tool_dr(i) => r(self.current_outputs()?.tool_dr[i]),
             Var::tool_deviation(i) => {
                 let r_tool = self.current_outputs()?.tool_r[i];
-                r(r_tool - self.built()?.tool_command[i])
+                r(r_tool - self.commanded_tool()?[i])
             }
+            Var::tool_r_command(i) => r(self.commanded_tool()?[i]),
+            Var::tool_r_cmd(i) => r(self.core.inputs[COMMAND + i]),
+            Var::q_cmd_theta(i) => r(self.core.inputs[COMMAND + 3 + i]),
+            Var::q_cmd_d(i) => r(self.core.inputs[COMMAND + 6 + i]),
+            Var::servo_gravity_grid => r(c.solver.gravity_grid),
             Var::tool_v(i) => r(self.current_outputs()?.tool_v[i]),
             Var::tool_a(i) => r(self.current_outputs()?.tool_a[i]),
             Var::theta(i) => r(self.current_outputs()?.theta[i]),
@@ -342,7 +355,12 @@ impl PkmFlex {
             Var::F_theta(i) => inputs[i] = real(v),
             Var::F_d(i) => inputs[3 + i] = real(v),
             Var::F_tool(i) => inputs[6 + i] = real(v),
-            Var::tool_r(_)
+            Var::tool_r_cmd(i) => inputs[COMMAND + i] = real(v),
+            Var::q_cmd_theta(i) => inputs[COMMAND + 3 + i] = real(v),
+            Var::q_cmd_d(i) => inputs[COMMAND + 6 + i] = real(v),
+            Var::servo_gravity_grid => c.solver.gravity_grid = real(v),
+            Var::tool_r_command(_)
+            | Var::tool_r(_)
             | Var::tool_dr(_)
             | Var::tool_deviation(_)
             | Var::tool_v(_)
@@ -440,14 +458,37 @@ impl PkmFlex {
         Ok(&mut self.built()?.sim)
     }
 
+    /// The commanded tooltip position of `tool.deviation` for the current command: the
+    /// initial tooltip while no motion is commanded; otherwise the rigid tooltip of the
+    /// commanded pose plus the static offset of t = 0 (`simulation::reference`).
+    fn commanded_tool(&mut self) -> Result<[f64; 3], String> {
+        let c = command(&self.core.inputs);
+        c.validate().map_err(msg)?;
+        let b = self.built()?;
+        if c.is_zero() {
+            return Ok(b.tool_command);
+        }
+        let reference = b.sim.reference();
+        let tool0 = reference.pose.tool0;
+        let offset0 = [
+            b.tool_command[0] - tool0.x,
+            b.tool_command[1] - tool0.y,
+            b.tool_command[2] - tool0.z,
+        ];
+        reference
+            .commanded_tool(b.sim.model(), &c, &offset0)
+            .map_err(msg)
+    }
+
     /// The outputs at the current time and inputs (computed once per change).
     fn current_outputs(&mut self) -> Result<Outputs, String> {
         if let Some(o) = self.core.outputs {
             return Ok(o);
         }
-        let l = loads(&self.core.inputs);
+        let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
         let sim = &mut self.built()?.sim;
         sim.set_inputs(l).map_err(msg)?;
+        sim.set_command(c).map_err(msg)?;
         let o = sim.outputs().map_err(msg)?;
         self.core.outputs = Some(o);
         Ok(o)
@@ -556,6 +597,9 @@ impl CoSimModel for PkmFlex {
             Var::F_theta(i) => i,
             Var::F_d(i) => 3 + i,
             Var::F_tool(i) => 6 + i,
+            Var::tool_r_cmd(i) => COMMAND + i,
+            Var::q_cmd_theta(i) => COMMAND + 3 + i,
+            Var::q_cmd_d(i) => COMMAND + 6 + i,
             _ => return Err(format!("{} is not an input", v.name)),
         };
         self.core.derivatives[k] = value;
@@ -585,15 +629,20 @@ impl CoSimModel for PkmFlex {
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
+        let (c, cd) = (command(&self.core.inputs), command(&self.core.derivatives));
         let sim = self.simulator()?;
         sim.set_inputs(l).map_err(msg)?;
         sim.set_input_derivatives(d).map_err(msg)?;
+        sim.set_command(c).map_err(msg)?;
+        sim.set_command_derivatives(cd).map_err(msg)?;
         let stats: StepStats = sim.step(t, h).map_err(msg)?;
         let warnings = sim.take_warnings();
         let now = sim.inputs();
+        let now_command = sim.command().to_array();
         self.core.inputs[..3].copy_from_slice(&now.f_theta);
         self.core.inputs[3..6].copy_from_slice(&now.f_d);
-        self.core.inputs[6..].copy_from_slice(&now.f_tool);
+        self.core.inputs[6..9].copy_from_slice(&now.f_tool);
+        self.core.inputs[COMMAND..].copy_from_slice(&now_command);
         self.core.derivatives = [0.0; INPUTS];
         self.core.outputs = None;
         self.warnings = warnings;
@@ -761,8 +810,8 @@ impl CoSimModel for PkmFlex {
                 config,
                 tolerance: has_tol.then_some(tol),
                 start,
-                inputs: io[..INPUTS].try_into().expect("9"),
-                derivatives: io[INPUTS..].try_into().expect("9"),
+                inputs: io[..INPUTS].try_into().expect("INPUTS"),
+                derivatives: io[INPUTS..].try_into().expect("INPUTS"),
                 outputs,
             },
             snapshot,
@@ -810,6 +859,10 @@ fn write_snapshot(s: &Snapshot, w: &mut ByteWriter) {
     if let Some(l) = &s.linearized {
         write_linear_state(l, w);
     }
+    for x in &s.command {
+        w.f64(*x);
+    }
+    w.bool(s.tracking);
 }
 
 /// The linearized method's state: options, linearisation, propagators, counters and
@@ -953,7 +1006,11 @@ fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
     } else {
         None
     };
+    let command = r.f64_array::<COMMAND_VALUES>("commanded motion")?;
+    let tracking = r.bool("tracking")?;
     Ok(Snapshot {
+        command,
+        tracking,
         linearized,
         state: MachineState {
             t,

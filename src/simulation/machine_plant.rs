@@ -4,7 +4,9 @@
 
 use super::linearized::Plant;
 use super::outputs::{KINEMATIC_OUTPUTS, Outputs};
+use super::reference::Reference;
 use crate::dynamics::model::{Loads, MachineModel, Workspace};
+use crate::dynamics::servo::ServoTarget;
 use crate::error::Result;
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
@@ -23,9 +25,30 @@ pub struct MachinePlant<'a> {
     pub dep: &'a mut DependentState,
     /// Rigid forward-kinematics warm start.
     pub rigid: &'a mut DependentState,
+    /// With a commanded motion: the servo reference, whose setpoints are the inputs
+    /// 9..15 (q_ref − q0) and 15..21 (q̇_ref) after the nine loads; None: nine inputs and
+    /// the servo holds q0.
+    pub reference: Option<&'a Reference>,
 }
 
+/// Inputs of the plant with a commanded motion: loads, q_ref − q0, q̇_ref.
+pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
+
 impl MachinePlant<'_> {
+    /// The servo target of the inputs w.
+    fn target(&self, w: &[f64]) -> ServoTarget {
+        match self.reference {
+            None => ServoTarget::hold(self.model),
+            Some(r) => {
+                let mut dq = [0.0; ACTUATED];
+                let mut qd = [0.0; ACTUATED];
+                dq.copy_from_slice(&w[9..9 + ACTUATED]);
+                qd.copy_from_slice(&w[9 + ACTUATED..TRACKING_INPUTS]);
+                r.target_of(self.model, &dq, &qd)
+            }
+        }
+    }
+
     fn coordinates(&self, y: &[f64]) -> Vec<f64> {
         let n = self.model.dofs();
         let mut q = y[..n].to_vec();
@@ -42,7 +65,11 @@ impl Plant for MachinePlant<'_> {
     }
 
     fn input_dim(&self) -> usize {
-        9
+        if self.reference.is_some() {
+            TRACKING_INPUTS
+        } else {
+            9
+        }
     }
 
     fn output_dim(&self) -> usize {
@@ -57,10 +84,12 @@ impl Plant for MachinePlant<'_> {
         let n = self.model.dofs();
         let q = self.coordinates(y);
         let mut u_dot = vec![0.0; n];
-        self.model.accelerations(
+        let target = self.target(w);
+        self.model.accelerations_with(
             &q,
             &y[n..],
             &Loads::from_array(w),
+            &target,
             self.dep,
             self.ws,
             &mut u_dot,
@@ -80,10 +109,12 @@ impl Plant for MachinePlant<'_> {
         let q = self.coordinates(y);
         let u = &y[n..];
         let mut u_dot = vec![0.0; n];
-        let motion = self.model.accelerations(
+        let target = self.target(w);
+        let motion = self.model.accelerations_with(
             &q,
             u,
             &Loads::from_array(w),
+            &target,
             self.dep,
             self.ws,
             &mut u_dot,

@@ -7,6 +7,7 @@ pub mod linearized;
 pub mod machine_plant;
 pub mod ode;
 pub mod outputs;
+pub mod reference;
 pub mod report;
 pub mod simulator;
 

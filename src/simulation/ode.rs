@@ -1,6 +1,7 @@
 //! The machine as an ODE y' = f(t, y) for any integrator: y = (q_a − q0, q_f, u_a, u_f),
 //! f = (u, M_s⁻¹ (Q − h)) with the inputs of one communication step.
 
+use super::reference::{CommandSignal, Reference};
 use super::simulator::InputSignal;
 use crate::dynamics::model::{MachineModel, Workspace};
 use crate::integrator::OdeSystem;
@@ -13,6 +14,8 @@ pub struct MachineOde<'a> {
     ws: &'a mut Workspace,
     dep: &'a mut DependentState,
     inputs: &'a InputSignal,
+    /// The servo reference and the commanded motion (None: the servo holds q0).
+    servo: Option<(&'a Reference, &'a CommandSignal)>,
     q: Vec<f64>,
     u_dot: Vec<f64>,
 }
@@ -31,9 +34,24 @@ impl<'a> MachineOde<'a> {
             ws,
             dep,
             inputs,
+            servo: None,
             q: vec![0.0; n],
             u_dot: vec![0.0; n],
         }
+    }
+
+    /// The ODE with the servo tracking a commanded motion (`simulation::reference`).
+    pub fn tracking(
+        model: &'a MachineModel,
+        ws: &'a mut Workspace,
+        dep: &'a mut DependentState,
+        inputs: &'a InputSignal,
+        reference: &'a Reference,
+        command: &'a CommandSignal,
+    ) -> Self {
+        let mut ode = Self::new(model, ws, dep, inputs);
+        ode.servo = Some((reference, command));
+        ode
     }
 }
 
@@ -49,9 +67,31 @@ impl OdeSystem for MachineOde<'_> {
             *q += q0;
         }
         let loads = self.inputs.at(t);
-        self.model
-            .accelerations(&self.q, &y[n..], &loads, self.dep, self.ws, &mut self.u_dot)
-            .map_err(|e| e.to_string())?;
+        match self.servo {
+            None => self.model.accelerations(
+                &self.q,
+                &y[n..],
+                &loads,
+                self.dep,
+                self.ws,
+                &mut self.u_dot,
+            ),
+            Some((reference, command)) => {
+                let target = reference
+                    .target(self.model, command, t)
+                    .map_err(|e| e.to_string())?;
+                self.model.accelerations_with(
+                    &self.q,
+                    &y[n..],
+                    &loads,
+                    &target,
+                    self.dep,
+                    self.ws,
+                    &mut self.u_dot,
+                )
+            }
+        }
+        .map_err(|e| e.to_string())?;
         dy[..n].copy_from_slice(&y[n..]);
         dy[n..].copy_from_slice(&self.u_dot);
         Ok(())

@@ -12,6 +12,7 @@ use super::machine_plant::{EnergyModel, MachinePlant};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
+use super::reference::{COMMAND_VALUES, Command, CommandSignal, Reference};
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
 use crate::error::{Error, Result};
@@ -21,6 +22,10 @@ use serde::{Deserialize, Serialize};
 
 /// Relative tolerance of the check of `currentCommunicationPoint` against the time.
 pub const TIME_TOLERANCE: f64 = 1e-9;
+
+/// Default anchor spacing of the gravity compensation (m, rad): README "The machine that
+/// moves" gives the error of τ_g(q_ref) it leaves.
+pub const DEFAULT_GRAVITY_GRID: f64 = 1e-3;
 
 /// Integration method (`solver.method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -46,6 +51,9 @@ pub struct SolverOptions {
     pub max_step: f64,
     /// Options of the linearized method.
     pub linearized: LinearizedOptions,
+    /// Anchor spacing of the servo's gravity compensation τ_g(q_ref) per actuated
+    /// coordinate (m or rad) (`servo.gravity_grid`, `dynamics::servo`).
+    pub gravity_grid: f64,
 }
 
 impl Default for SolverOptions {
@@ -56,6 +64,7 @@ impl Default for SolverOptions {
             atol: 1e-10,
             max_step: 1e-3,
             linearized: LinearizedOptions::default(),
+            gravity_grid: DEFAULT_GRAVITY_GRID,
         }
     }
 }
@@ -145,6 +154,7 @@ fn with_plant<T>(
     ws: &mut Workspace,
     dep: &mut [f64; 10],
     rigid: &mut [f64; 10],
+    reference: Option<&Reference>,
     f: impl FnOnce(&mut MachinePlant<'_>) -> Result<T>,
 ) -> Result<T> {
     let (mut d, mut r) = (unpack(dep), unpack(rigid));
@@ -153,11 +163,18 @@ fn with_plant<T>(
         ws,
         dep: &mut d,
         rigid: &mut r,
+        reference,
     })?;
     *dep = pack(&d);
     *rigid = pack(&r);
     Ok(out)
 }
+
+/// (q_ref − q0, q̇_ref) at the start and at the end of a step.
+type SetpointEnds = (
+    ([f64; ACTUATED], [f64; ACTUATED]),
+    ([f64; ACTUATED], [f64; ACTUATED]),
+);
 
 /// A simulator snapshot (FMU state): the machine state, inputs and integrator memory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -170,6 +187,11 @@ pub struct Snapshot {
     pub integrator: RadauMemory,
     /// State of the linearized method (None for radau).
     pub linearized: Option<LinearState>,
+    /// Commanded motion at the last communication point (tool.r_cmd, q_cmd).
+    pub command: [f64; COMMAND_VALUES],
+    /// Whether a motion has been commanded since the start (the linearized method then
+    /// takes the setpoints as inputs).
+    pub tracking: bool,
 }
 
 /// The linearized method's stepper and the energy model of its linearisation point.
@@ -194,6 +216,9 @@ pub struct Simulator {
     options: SolverOptions,
     linear: Option<LinearState>,
     warnings: Vec<String>,
+    reference: Reference,
+    command: CommandSignal,
+    tracking: bool,
 }
 
 impl Simulator {
@@ -213,7 +238,14 @@ impl Simulator {
         let mut y = vec![0.0; 2 * n];
         y[ACTUATED..n].copy_from_slice(&qf);
         let integrator = Radau5::new(2 * n, options.radau())?;
+        let reference = Reference::new(&model, options.gravity_grid)?;
         Ok(Simulator {
+            reference,
+            command: CommandSignal {
+                t_ref: t0,
+                ..CommandSignal::default()
+            },
+            tracking: false,
             ws: model.workspace(),
             model,
             integrator,
@@ -243,13 +275,16 @@ impl Simulator {
     /// A fresh linearisation at the current state and inputs.
     fn linearize(&mut self) -> Result<LinearState> {
         let mut stepper = LinearizedStepper::new(self.options.linearized)?;
-        let w = self.inputs.value.to_array();
+        let t = self.state.t;
+        let w = self.plant_inputs(t)?;
         let y = &self.state.y;
+        let reference = self.tracking.then_some(&self.reference);
         with_plant(
             &self.model,
             &mut self.ws,
             &mut self.state.dep,
             &mut self.state.rigid_dep,
+            reference,
             |plant| stepper.linearize(plant, y, &w),
         )?;
         let energy = self.energy_model(&stepper)?;
@@ -277,6 +312,89 @@ impl Simulator {
             .map(|(r, c)| lin.a[(n + r) + 2 * n * c])
             .collect();
         EnergyModel::at(&self.model, &q, &accel_q)
+    }
+
+    /// q_ref − q0 and q̇_ref of the commanded motion at time t (None while no motion was
+    /// ever commanded), with the gravity compensation's anchor moved to them.
+    fn reference_at(&mut self, t: f64) -> Result<Option<([f64; ACTUATED], [f64; ACTUATED])>> {
+        if !self.tracking {
+            return Ok(None);
+        }
+        let (dq, qd) =
+            self.reference
+                .joints(&self.model, &self.command.at(t), &self.command.derivative)?;
+        self.reference.refresh(&self.model, &dq)?;
+        Ok(Some((dq, qd)))
+    }
+
+    /// The inputs of the linearized plant at t: the loads, then (with a commanded motion)
+    /// q_ref − q0 and q̇_ref.
+    fn plant_inputs(&mut self, t: f64) -> Result<Vec<f64>> {
+        let mut w = self.inputs.at(t).to_array().to_vec();
+        if let Some((dq, qd)) = self.reference_at(t)? {
+            w.extend_from_slice(&dq);
+            w.extend_from_slice(&qd);
+        }
+        Ok(w)
+    }
+
+    /// Sets the commanded motion (at the current time): offsets of the tool position and
+    /// of the joint setpoints; their derivatives are reset to zero. A setpoint outside
+    /// the workspace is refused (error, nothing changed).
+    pub fn set_command(&mut self, command: Command) -> Result<()> {
+        command.validate()?;
+        self.reference
+            .joints(&self.model, &command, &Command::default())?;
+        self.command = CommandSignal {
+            value: command,
+            derivative: Command::default(),
+            t_ref: self.state.t,
+        };
+        self.start_tracking()
+    }
+
+    /// Sets the first derivatives of the commanded motion for the next step (velocity
+    /// feed-forward).
+    pub fn set_command_derivatives(&mut self, derivative: Command) -> Result<()> {
+        derivative.validate()?;
+        self.command.derivative = derivative;
+        self.command.t_ref = self.state.t;
+        self.start_tracking()
+    }
+
+    /// The first nonzero command switches the linearized method to the setpoint inputs.
+    fn start_tracking(&mut self) -> Result<()> {
+        if self.tracking || self.command.is_zero() {
+            return Ok(());
+        }
+        self.tracking = true;
+        // The setpoints become inputs of the linear model: linearise again now, so that
+        // the outputs (and the FMU state) are those of the tracking model from here on.
+        if self.linear.is_some() {
+            match self.linearize() {
+                Ok(lin) => self.linear = Some(lin),
+                Err(e) => {
+                    self.tracking = false;
+                    return Err(e);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Current command values.
+    pub fn command(&self) -> Command {
+        self.command.value
+    }
+
+    /// The servo reference (IK of the tool command, gravity compensation).
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Whether a motion has been commanded.
+    pub fn is_tracking(&self) -> bool {
+        self.tracking
     }
 
     /// Warnings of the linearized method's residual indicator since the last call.
@@ -354,13 +472,38 @@ impl Simulator {
         }
         self.state.t = t_comm;
         self.inputs.t_ref = t_comm;
+        self.command.value = self.command.at(t_comm);
+        self.command.t_ref = t_comm;
+        // The setpoints at both ends of the step must lie in the workspace.
+        let t_end = t_comm + h;
+        let ends = match self.reference_at(t_comm)? {
+            Some(start) => {
+                let end = self.reference.joints(
+                    &self.model,
+                    &self.command.at(t_end),
+                    &self.command.derivative,
+                )?;
+                Some((start, end))
+            }
+            None => None,
+        };
         if self.linear.is_some() {
-            return self.step_linearized(t_comm, h);
+            return self.step_linearized(t_comm, h, ends);
         }
         let before = (self.state.clone(), self.integrator.memory());
-        let t_end = t_comm + h;
         let mut dep = unpack(&self.state.dep);
-        let mut ode = MachineOde::new(&self.model, &mut self.ws, &mut dep, &self.inputs);
+        let mut ode = if self.tracking {
+            MachineOde::tracking(
+                &self.model,
+                &mut self.ws,
+                &mut dep,
+                &self.inputs,
+                &self.reference,
+                &self.command,
+            )
+        } else {
+            MachineOde::new(&self.model, &mut self.ws, &mut dep, &self.inputs)
+        };
         let mut t = self.state.t;
         let result = self
             .integrator
@@ -373,6 +516,7 @@ impl Simulator {
                 self.inputs.value = self.inputs.at(t_end);
                 self.inputs.derivative = Loads::default();
                 self.inputs.t_ref = t_end;
+                self.end_command(t_end);
                 Ok(stats)
             }
             Err(e) => {
@@ -386,9 +530,14 @@ impl Simulator {
     /// One step of the linearized method. On failure the machine state is unchanged;
     /// the stepper may keep a linearisation it made during the attempt (any
     /// linearisation is valid at any state, it only sets the accuracy).
-    fn step_linearized(&mut self, t_comm: f64, h: f64) -> Result<StepStats> {
+    fn step_linearized(
+        &mut self,
+        t_comm: f64,
+        h: f64,
+        ends: Option<SetpointEnds>,
+    ) -> Result<StepStats> {
         let before = self.state.clone();
-        let result = self.linear_step(h);
+        let result = self.linear_step(h, ends);
         match result {
             Ok(()) => {
                 let t_end = t_comm + h;
@@ -396,6 +545,7 @@ impl Simulator {
                 self.inputs.value = self.inputs.at(t_end);
                 self.inputs.derivative = Loads::default();
                 self.inputs.t_ref = t_end;
+                self.end_command(t_end);
                 Ok(StepStats {
                     steps: 1,
                     accepted: 1,
@@ -409,16 +559,25 @@ impl Simulator {
         }
     }
 
-    fn linear_step(&mut self, h: f64) -> Result<()> {
+    fn linear_step(&mut self, h: f64, ends: Option<SetpointEnds>) -> Result<()> {
         let lin = self.linear.as_mut().expect("linearized method");
-        let w = self.inputs.value.to_array();
-        let wd = self.inputs.derivative.to_array();
+        let mut w = self.inputs.value.to_array().to_vec();
+        let mut wd = self.inputs.derivative.to_array().to_vec();
+        // The setpoints as inputs, ramped linearly between their values at both ends.
+        if let Some(((dq0, qd0), (dq1, qd1))) = ends {
+            w.extend_from_slice(&dq0);
+            w.extend_from_slice(&qd0);
+            wd.extend(dq1.iter().zip(&dq0).map(|(b, a)| (b - a) / h));
+            wd.extend(qd1.iter().zip(&qd0).map(|(b, a)| (b - a) / h));
+        }
         let y = &mut self.state.y;
+        let reference = self.tracking.then_some(&self.reference);
         let warning = with_plant(
             &self.model,
             &mut self.ws,
             &mut self.state.dep,
             &mut self.state.rigid_dep,
+            reference,
             |plant| lin.stepper.step(plant, y, &w, &wd, h),
         )?;
         if let Some(warning) = warning {
@@ -432,6 +591,13 @@ impl Simulator {
             lin.energy_of = count;
         }
         Ok(())
+    }
+
+    /// After a step: the command holds its value at the end, its derivatives are zero.
+    fn end_command(&mut self, t_end: f64) {
+        self.command.value = self.command.at(t_end);
+        self.command.derivative = Command::default();
+        self.command.t_ref = t_end;
     }
 
     /// Sets the independent coordinates q and speeds u (solving the kinematics and
@@ -486,9 +652,10 @@ impl Simulator {
     /// affine output map and quadratic energies).
     pub fn outputs(&mut self) -> Result<Outputs> {
         let (q, u) = self.coordinates();
+        let t = self.state.t;
+        let w = self.plant_inputs(t)?;
         if let Some(lin) = &self.linear {
             let mut v = [0.0; KINEMATIC_OUTPUTS];
-            let w = self.inputs.at(self.state.t).to_array();
             lin.stepper.outputs(&self.state.y, &w, &mut v)?;
             let (ke, pe) = lin.energy.energies(&q, &u);
             return Ok(Outputs::from_kinematic(&v, ke, pe));
@@ -497,9 +664,16 @@ impl Simulator {
         let mut dep = unpack(&self.state.dep);
         let mut u_dot = vec![0.0; n];
         let loads = self.inputs.at(self.state.t);
-        let motion: MotionSnapshot =
-            self.model
-                .accelerations(&q, &u, &loads, &mut dep, &mut self.ws, &mut u_dot)?;
+        let target = self.reference.target(&self.model, &self.command, t)?;
+        let motion: MotionSnapshot = self.model.accelerations_with(
+            &q,
+            &u,
+            &loads,
+            &target,
+            &mut dep,
+            &mut self.ws,
+            &mut u_dot,
+        )?;
         let mut rigid = unpack(&self.state.rigid_dep);
         self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
         self.state.rigid_dep = pack(&rigid);
@@ -519,6 +693,8 @@ impl Simulator {
             inputs,
             integrator: self.integrator.memory(),
             linearized: self.linear.clone(),
+            command: self.command.value.to_array(),
+            tracking: self.tracking,
         }
     }
 
@@ -551,6 +727,12 @@ impl Simulator {
             derivative: Loads::default(),
             t_ref: s.state.t,
         };
+        self.command = CommandSignal {
+            value: Command::from_array(&s.command),
+            derivative: Command::default(),
+            t_ref: s.state.t,
+        };
+        self.tracking = s.tracking;
         Ok(())
     }
 }

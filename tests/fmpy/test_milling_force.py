@@ -144,3 +144,28 @@ def test_the_output_derivative_of_the_force_matches_finite_differences():
         assert np.max(np.abs(np.array(rate) - fd)) <= 1e-3 * np.max(np.abs(fd))
     finally:
         drv.free()
+
+
+def test_two_instances_on_two_threads_give_the_results_of_one_at_a_time():
+    import threading
+
+    def cut(drv, out):
+        drv.set_named({"a_p": 0.2e-3})
+        out.append(vibrating(drv, 0.0, 400)[1])
+
+    alone = []
+    for k in range(2):
+        d = driver(name=f"alone{k}")
+        cut(d, alone)
+        d.free()
+    drivers = [driver(name=f"thread{k}") for k in range(2)]
+    results = [[], []]
+    threads = [threading.Thread(target=cut, args=(d, r)) for d, r in zip(drivers, results)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for d in drivers:
+        d.free()
+    for r in results:
+        assert np.array_equal(r[0].view(np.uint64), alone[0].view(np.uint64))

@@ -1,7 +1,8 @@
 """The ModelStructure states the true direct dependencies of every output (FMU.md,
 MILLING.md): probed through the C API by changing one input at a communication point and
-reading every output without stepping. PkmFlex: only tool.a depends directly on the
-inputs; MillingForce: F_tool, h_max and teeth_in_cut on dr[1], dr[2], a_p and f_z, the
+reading every output without stepping. PkmFlex: tool.a depends directly on the forces
+and the commands (tool.r_cmd, q_cmd), tool.deviation and tool.r_command on the commands,
+nothing else on any input; MillingForce: F_tool, h_max and teeth_in_cut on dr[1], dr[2], a_p and f_z, the
 power also on n.
 
 A change counts as a dependence above 100 times round-off (1e-10 of the output plus
@@ -28,10 +29,10 @@ def declared(md):
     return out
 
 
-def probed(drv, md):
+def probed(drv, md, skip=()):
     """output name -> set of input names whose change moves it before any step."""
     outputs = [u.variable.name for u in md.outputs]
-    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    inputs = [v for v in md.modelVariables if v.causality == "input" and v.name not in skip]
     found = {o: set() for o in outputs}
     base = np.array(drv.get(outputs))
     # round-off of a difference of positions of 0.04 m is ~1e-17 m: 1e-15 absolute
@@ -58,13 +59,23 @@ def test_pkmflex_outputs_depend_directly_only_as_declared(method):
         drv.set_named({"F_tool[1]": 1.0, "F_d[2]": 2.0})
         for k in range(5):
             drv.fmu.doStep(k * 1e-5, 1e-5)
-        got, want = probed(drv, md), declared(md)
+        # With the linearized method the first command switches the linear model to the
+        # setpoint inputs (a new linearisation, exact to the method's accuracy, not to
+        # round-off): the commands are probed with radau only.
+        commands = [v.name for v in md.modelVariables if v.causality == "input"
+                    and v.name.startswith(("tool.r_cmd", "q_cmd"))]
+        got = probed(drv, md, skip=commands if method == 2 else ())
+        want = declared(md)
         tool_a = {f"tool.a[{i}]" for i in (1, 2, 3)}
-        assert {o for o, d in want.items() if d} == tool_a
+        commanded = {f"{n}[{i}]" for n in ("tool.deviation", "tool.r_command") for i in (1, 2, 3)}
+        assert {o for o, d in want.items() if d} == tool_a | commanded
         for o in want:
             assert got[o] <= want[o], (o, got[o] - want[o])
         for o in tool_a:  # the acceleration sees the forces (some couplings are ~0)
             assert len(got[o]) >= 6, (o, got[o])
+        if method == 1:  # the commanded tooltip moves with the commands
+            for o in commanded:
+                assert got[o] and got[o] <= set(commands), (o, got[o])
     finally:
         drv.free()
 

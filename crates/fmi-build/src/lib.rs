@@ -32,6 +32,10 @@ pub struct Var {
     pub start: Option<String>,
     pub unit: Option<String>,
     pub display_unit: Option<String>,
+    /// `min` of a Real or Integer.
+    pub min: Option<f64>,
+    /// `max` of a Real or Integer.
+    pub max: Option<f64>,
     pub declared_type: Option<String>,
     pub description: String,
     pub base: String,
@@ -75,6 +79,14 @@ fn elements<'a, 'i>(n: roxmltree::Node<'a, 'i>, tag: &str) -> Vec<roxmltree::Nod
 
 fn quote(s: &str) -> String {
     format!("{s:?}")
+}
+
+/// An optional f64 as Rust source, bit-exact.
+fn bits(x: Option<f64>) -> String {
+    match x {
+        Some(v) => format!("Some(f64::from_bits({:#x}))", v.to_bits()),
+        None => "None".into(),
+    }
 }
 
 fn opt(s: &Option<String>) -> String {
@@ -279,6 +291,29 @@ pub fn parse(text: &str) -> Description {
                 fail(format!("{name}: start '{s}' is not a {ty}"));
             }
         }
+        let bound = |a: &str| -> Option<f64> {
+            let text = attr(elem, a)?;
+            if !matches!(ty, "Real" | "Integer") {
+                fail(format!("{name}: {a} is only taken for Real and Integer"));
+            }
+            Some(
+                text.parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .unwrap_or_else(|| fail(format!("{name}: {a} '{text}' is not a number"))),
+            )
+        };
+        let (min, max) = (bound("min"), bound("max"));
+        if let (Some(lo), Some(hi)) = (min, max)
+            && lo > hi
+        {
+            fail(format!("{name}: min {lo} > max {hi}"));
+        }
+        if let Some(x) = start.as_deref().and_then(|s| s.parse::<f64>().ok())
+            && (min.is_some_and(|lo| x < lo) || max.is_some_and(|hi| x > hi))
+        {
+            fail(format!("{name}: start {x} is outside [min, max]"));
+        }
         let (base, element) = split_name(&name);
         vars.push(Var {
             index: k + 1,
@@ -291,6 +326,8 @@ pub fn parse(text: &str) -> Description {
             start,
             unit,
             display_unit,
+            min,
+            max,
             declared_type,
             description: attr(sv, "description").unwrap_or_default(),
             base,
@@ -526,7 +563,7 @@ pub fn rust_source(d: &Description) -> String {
         };
         let _ = writeln!(
             out,
-            "    Variable {{ index: {}, name: {}, value_reference: {}, ty: VarType::{}, causality: Causality::{}, variability: Variability::{}, start: {start}, unit: {}, display_unit: {}, declared_type: {}, description: {}, var: {var} }},",
+            "    Variable {{ index: {}, name: {}, value_reference: {}, ty: VarType::{}, causality: Causality::{}, variability: Variability::{}, start: {start}, unit: {}, display_unit: {}, min: {}, max: {}, declared_type: {}, description: {}, var: {var} }},",
             v.index,
             quote(&v.name),
             v.vr,
@@ -535,6 +572,8 @@ pub fn rust_source(d: &Description) -> String {
             cap(&v.variability),
             opt(&v.unit),
             opt(&v.display_unit),
+            bits(v.min),
+            bits(v.max),
             opt(&v.declared_type),
             quote(&v.description),
         );

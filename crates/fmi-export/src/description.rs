@@ -123,6 +123,10 @@ pub struct Variable<V: 'static> {
     pub unit: Option<&'static str>,
     /// Display unit.
     pub display_unit: Option<&'static str>,
+    /// `min` (Real, Integer): smaller values are refused.
+    pub min: Option<f64>,
+    /// `max` (Real, Integer): larger values are refused.
+    pub max: Option<f64>,
     /// Declared type (Enumerations).
     pub declared_type: Option<&'static str>,
     /// Description.

@@ -101,7 +101,16 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
             v.name
         ))
     }
-    /// Sets the first derivative of a Real input, valid for the next step.
+    /// Checks that the first derivative of the Real input `v` can be set (type, causality,
+    /// order and finiteness are checked already), so that a derivative the model does not
+    /// take is refused without a change instead of failing in
+    /// [`CoSimModel::set_input_derivative`].
+    fn check_input_derivative(&self, v: &Variable<Self::Var>) -> Result<(), String> {
+        let _ = v;
+        Ok(())
+    }
+    /// Sets the first derivative of a Real input, valid for the next step (after
+    /// [`CoSimModel::check_input_derivative`]).
     fn set_input_derivative(&mut self, v: &Variable<Self::Var>, value: f64) -> Result<(), String>;
     /// `fmi2SetupExperiment`.
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>);
@@ -643,6 +652,28 @@ impl<M: CoSimModel> Instance<M> {
             if let Err(e) = self.model.check(v, value) {
                 return Err(self.error(func, e));
             }
+            // The model's own check first (its message is the more specific), then the
+            // min/max of the XML for every Real and Integer.
+            let shown = match value {
+                Value::Real(x) => Some((*x, format!("{x:e}"))),
+                Value::Integer(i) => Some((f64::from(*i), i.to_string())),
+                _ => None,
+            };
+            if let Some((x, text)) = shown
+                && (v.min.is_some_and(|lo| x < lo) || v.max.is_some_and(|hi| x > hi))
+            {
+                let bound =
+                    |b: Option<f64>, inf: &str| b.map_or(inf.to_string(), |b| b.to_string());
+                return Err(self.error(
+                    func,
+                    format!(
+                        "{} = {text} refused: outside [{}, {}] (min, max of modelDescription.xml)",
+                        v.name,
+                        bound(v.min, "-inf"),
+                        bound(v.max, "inf"),
+                    ),
+                ));
+            }
             vars.push(v);
         }
         for (v, value) in vars.into_iter().zip(values) {
@@ -702,6 +733,9 @@ impl<M: CoSimModel> Instance<M> {
                     F,
                     format!("d{}/dt = {x} refused: values must be finite", v.name),
                 ));
+            }
+            if let Err(e) = self.model.check_input_derivative(v) {
+                return Err(self.error(F, e));
             }
             vars.push(v);
         }

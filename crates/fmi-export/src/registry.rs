@@ -47,12 +47,16 @@ pub fn insert<M: CoSimModel>(inst: Instance<M>) -> fmi2Component {
     id as fmi2Component
 }
 
-/// Removes an instance; it is dropped when no call holds it any longer.
+/// Removes an instance; it is dropped when no call holds it any longer. When the last
+/// instance is gone the table itself is freed, so that a library unloaded (`dlclose`)
+/// after freeing its instances leaves no allocation behind.
 pub fn remove(c: fmi2Component) -> bool {
-    live()
-        .as_mut()
-        .and_then(|m| m.remove(&(c as usize)))
-        .is_some()
+    let mut g = live();
+    let removed = g.as_mut().and_then(|m| m.remove(&(c as usize))).is_some();
+    if g.as_ref().is_some_and(HashMap::is_empty) {
+        *g = None;
+    }
+    removed
 }
 
 /// Why a handle cannot be used now.

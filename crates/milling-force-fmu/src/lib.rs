@@ -325,6 +325,16 @@ impl CoSimModel for MillingForce {
         Ok(())
     }
 
+    fn check_input_derivative(&self, v: &Variable) -> Result<(), String> {
+        match v.var {
+            Var::dr(_) => Ok(()),
+            _ => Err(format!(
+                "{}: input derivatives are taken for dr only (a_p, n and f_z are held over a step)",
+                v.name
+            )),
+        }
+    }
+
     fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
         match v.var {
             Var::dr(i) => {
