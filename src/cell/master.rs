@@ -5,7 +5,8 @@
 //! no motion is commanded) and the depth `a_p(t_k)`, read MillingForce `F_tool` (the
 //! force for the deviation at t_k) and with [`Holds::Force`] or [`Holds::Both`] its
 //! first derivative, set PkmFlex `F_tool` (and its input derivative), then step both.
-//! PkmFlex's deviation does not depend directly on its inputs, so this order has no
+//! PkmFlex's deviation depends directly on no force input (only on the motion commands,
+//! which the cell leaves at zero), so this order has no
 //! algebraic loop; the coupling lags only by the hold of the force over a step.
 
 use super::importer::FmuLibrary;

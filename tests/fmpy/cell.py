@@ -18,7 +18,8 @@ Order of exchange at each communication point t_k (`order`):
   tool.v, exact while no motion is commanded) -> read MillingForce.F_tool (now the force
   for the deviation at t_k) and, with derivatives "force" or "both", its first output
   derivatives -> set PkmFlex.F_tool (and fmi2SetRealInputDerivatives) -> doStep both.
-  PkmFlex's deviation does not depend directly on its inputs (ModelStructure), so this
+  PkmFlex's deviation depends directly on no force input (ModelStructure: only on the
+  motion commands, which the cell leaves at zero), so this
   order has no algebraic loop and the only lag is the hold over the step.
 - "jacobi": read the outputs of both FMUs as they left the last step, then set all
   inputs, then doStep both: libcosim's fixed_step_algorithm (every simulator steps,
