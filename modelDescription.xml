@@ -89,39 +89,39 @@
   <ModelVariables>
     <!-- 1 -->
     <ScalarVariable name="F_theta[1]" valueReference="0" description="Tangential force of circular actuator 1 at radius base.R" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 2 -->
     <ScalarVariable name="F_theta[2]" valueReference="1" description="Tangential force of circular actuator 2 at radius base.R" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 3 -->
     <ScalarVariable name="F_theta[3]" valueReference="2" description="Tangential force of circular actuator 3 at radius base.R" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 4 -->
     <ScalarVariable name="F_d[1]" valueReference="3" description="Force of vertical actuator 1" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 5 -->
     <ScalarVariable name="F_d[2]" valueReference="4" description="Force of vertical actuator 2" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 6 -->
     <ScalarVariable name="F_d[3]" valueReference="5" description="Force of vertical actuator 3" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 7 -->
     <ScalarVariable name="F_tool[1]" valueReference="6" description="Cutting load on the tooltip, x component in frame O" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 8 -->
     <ScalarVariable name="F_tool[2]" valueReference="7" description="Cutting load on the tooltip, y component in frame O" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 9 -->
     <ScalarVariable name="F_tool[3]" valueReference="8" description="Cutting load on the tooltip, z component in frame O" causality="input" variability="continuous">
-      <Real unit="N" start="0.0"/>
+      <Real unit="N" start="0.0" min="-1000000.0" max="1000000.0"/>
     </ScalarVariable>
     <!-- 10 -->
     <ScalarVariable name="tool.r[1]" valueReference="9" description="Tooltip position in frame O (rigid + elastic), x" causality="output" variability="continuous">
@@ -505,39 +505,39 @@
     </ScalarVariable>
     <!-- 105 -->
     <ScalarVariable name="tool.r_cmd[1]" valueReference="104" description="Commanded tool position as an offset from its initial position, frame O, x (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 106 -->
     <ScalarVariable name="tool.r_cmd[2]" valueReference="105" description="Commanded tool position as an offset from its initial position, frame O, y (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 107 -->
     <ScalarVariable name="tool.r_cmd[3]" valueReference="106" description="Commanded tool position as an offset from its initial position, frame O, z (0 = no motion): the built-in servo tracks the joint setpoints of the rigid inverse kinematics with the platform at its initial orientation; input derivatives give the velocity feed-forward; a setpoint outside the workspace is an error of fmi2DoStep" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 108 -->
     <ScalarVariable name="q_cmd.theta[1]" valueReference="107" description="Setpoint of circular actuator 1 as an offset from q0.theta[1], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
     <!-- 109 -->
     <ScalarVariable name="q_cmd.theta[2]" valueReference="108" description="Setpoint of circular actuator 2 as an offset from q0.theta[2], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
     <!-- 110 -->
     <ScalarVariable name="q_cmd.theta[3]" valueReference="109" description="Setpoint of circular actuator 3 as an offset from q0.theta[3], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="rad" displayUnit="deg" start="0.0"/>
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
     <!-- 111 -->
     <ScalarVariable name="q_cmd.d[1]" valueReference="110" description="Setpoint of vertical actuator 1 as an offset from q0.d[1], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 112 -->
     <ScalarVariable name="q_cmd.d[2]" valueReference="111" description="Setpoint of vertical actuator 2 as an offset from q0.d[2], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 113 -->
     <ScalarVariable name="q_cmd.d[3]" valueReference="112" description="Setpoint of vertical actuator 3 as an offset from q0.d[3], added to the setpoint of tool.r_cmd (0 = no motion); input derivatives give the velocity feed-forward" causality="input" variability="continuous">
-      <Real unit="m" start="0.0"/>
+      <Real unit="m" start="0.0" min="-1.0" max="1.0"/>
     </ScalarVariable>
     <!-- 114 -->
     <ScalarVariable name="servo.gravity_grid" valueReference="113" description="Anchor spacing (m or rad, per actuated coordinate) of the servo's gravity compensation tau_g(q_ref): exact static solve at the grid points, linear extrapolation with its gradient in between" causality="parameter" variability="fixed">

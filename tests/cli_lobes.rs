@@ -133,3 +133,41 @@ fn lobes_csv_and_png() {
     assert_png(&dir, "lobes.png");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `--multiplier-at`: at depth 0 the critical multiplier is the structure's free decay
+/// over a tooth period, |μ| = exp(−ζ ω_n τ) (closed form, τ = 60/(N n)); at 0.99 and
+/// 1.01 a_lim of the same speed it straddles the unit circle; a negative depth is
+/// refused with the option named.
+#[test]
+fn lobes_multiplier_at_a_depth() {
+    let n = 9000.0_f64;
+    let run = |depth: f64| -> serde_json::Value {
+        let out = pkm_ok(&[
+            "lobes",
+            "--modes-x",
+            MODE,
+            "--rpm",
+            &format!("{n}:{n}:1"),
+            "--multiplier-at",
+            &format!("{depth}"),
+            "--json",
+        ]);
+        serde_json::from_str(&out).unwrap()
+    };
+    let v = run(0.0);
+    let abs0 = v["multiplier"]["abs"][0].as_f64().unwrap();
+    let tau = 60.0 / (2.0 * n);
+    let expect = (-0.011 * 2.0 * std::f64::consts::PI * 922.0 * tau).exp();
+    assert!((abs0 - expect).abs() < 1e-9, "{abs0} vs {expect}");
+    let a_lim = v["sd"]["a_lim_m"][0].as_f64().unwrap();
+    let below = run(0.99 * a_lim)["multiplier"]["abs"][0].as_f64().unwrap();
+    let above = run(1.01 * a_lim)["multiplier"]["abs"][0].as_f64().unwrap();
+    assert!(
+        below < 1.0 && above > 1.0,
+        "{below} {above} at a_lim {a_lim}"
+    );
+    assert_named_errors(&[(
+        &["lobes", "--modes-x", MODE, "--multiplier-at", "-1e-3"],
+        "--multiplier-at",
+    )]);
+}

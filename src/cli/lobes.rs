@@ -13,8 +13,9 @@ use crate::error::{Error, Result};
 use crate::plot::{Chart, LineStyle, Series, write_png};
 use milling::stability::cut::{AL7075_K_AC, AL7075_K_RC, AL7075_K_TC};
 use milling::stability::{
-    ChatterKind, Cut, DiscretizationMethod, LobeCurve, LobesOptions, MillingMode, ModalParameters,
-    StabilityDiagram, StabilityError, ToolPointStructure, rpm_grid, stability_diagram,
+    ChatterKind, CriticalMultiplier, Cut, DiscretizationMethod, FloquetModel, LobeCurve,
+    LobesOptions, MillingMode, ModalParameters, StabilityDiagram, StabilityError,
+    ToolPointStructure, rpm_grid, stability_diagram,
 };
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -42,6 +43,9 @@ pub struct LobesRequest {
     pub json: bool,
     /// Output directory for lobes.csv and lobes.png.
     pub out: Option<PathBuf>,
+    /// `--multiplier-at DEPTH`: also the critical Floquet multiplier of the
+    /// discretisation at this depth (m) at every speed.
+    pub multiplier_at: Option<f64>,
 }
 
 /// A library error with the names of the command's options.
@@ -253,6 +257,16 @@ pub fn parse_request(args: &mut Args) -> Result<LobesRequest> {
         options.threads = t;
     }
     options.validate().map_err(cli_error)?;
+    let multiplier_at = args.take_f64("--multiplier-at")?;
+    if let Some(a) = multiplier_at
+        && !(a.is_finite() && a >= 0.0)
+    {
+        return Err(Error::parameter(
+            "--multiplier-at",
+            a,
+            "must be a finite depth >= 0 m",
+        ));
+    }
     let json = args.flag("--json");
     let out = args.take::<String>("--out")?.map(PathBuf::from);
     Ok(LobesRequest {
@@ -261,6 +275,39 @@ pub fn parse_request(args: &mut Args) -> Result<LobesRequest> {
         options,
         json,
         out,
+        multiplier_at,
+    })
+}
+
+/// The critical Floquet multiplier μ of the discretisation (the request's method and
+/// steps) at `depth` (m) at every speed of the request: |μ| < 1 is a stable cut, and a
+/// deviation from the forced periodic motion changes by μ per tooth period, so a
+/// time-domain simulation can be checked against ln|μ| / τ.
+pub fn multipliers(
+    structure: &ToolPointStructure,
+    req: &LobesRequest,
+    depth: f64,
+) -> Result<Vec<CriticalMultiplier>> {
+    let mut model = FloquetModel::new(structure, &req.cut, req.options.method, req.options.steps)
+        .map_err(cli_error)?;
+    req.rpm
+        .iter()
+        .map(|&n| {
+            model.set_speed(n).map_err(cli_error)?;
+            Ok(model.critical_multiplier(depth))
+        })
+        .collect()
+}
+
+fn multipliers_json(depth: f64, rpm: &[f64], m: &[CriticalMultiplier]) -> serde_json::Value {
+    json!({
+        "depth_m": depth,
+        "rpm": rpm,
+        "re": m.iter().map(|c| c.multiplier.re).collect::<Vec<_>>(),
+        "im": m.iter().map(|c| c.multiplier.im).collect::<Vec<_>>(),
+        "abs": m.iter().map(|c| c.multiplier.norm()).collect::<Vec<_>>(),
+        "chatter_hz": m.iter().map(|c| c.chatter_hz).collect::<Vec<_>>(),
+        "kind": m.iter().map(|c| c.kind).collect::<Vec<_>>(),
     })
 }
 
@@ -377,6 +424,9 @@ pub fn render(
             "zoa": curve_json(&d.zoa),
         });
         v[m] = curve_json(&d.discretization);
+        if let Some(a) = req.multiplier_at {
+            v["multiplier"] = multipliers_json(a, &req.rpm, &multipliers(structure, req, a)?);
+        }
         return Ok(serde_json::to_string_pretty(&v).map_err(|e| Error::Io(e.to_string()))? + "\n");
     }
     let mut s = format!(
@@ -401,6 +451,27 @@ pub fn render(
                 )
             }
             None => s += &format!("  {}: stable up to the largest depth\n", c.method.name()),
+        }
+    }
+    if let Some(a) = req.multiplier_at {
+        s += &format!(
+            "  critical Floquet multiplier ({m}) at a_p = {:.4} mm:\n{:>11} {:>10} {:>10} {:>8} {:>7}\n",
+            a * 1e3,
+            "rpm",
+            "|mu|",
+            "arg [deg]",
+            "f [Hz]",
+            "kind"
+        );
+        for (n, c) in req.rpm.iter().zip(multipliers(structure, req, a)?) {
+            s += &format!(
+                "{:>11.1} {:>10.6} {:>10.3} {:>8.1} {:>7}\n",
+                n,
+                c.multiplier.norm(),
+                c.multiplier.arg().to_degrees(),
+                c.chatter_hz,
+                c.kind.name()
+            );
         }
     }
     if let Some(dir) = &req.out {

@@ -50,14 +50,16 @@ commands:
          | --machine [machine options] [--servo on|off] [--cutoff HZ])
         [--teeth N] [--diameter M] [--helix DEG] [--immersion A] [--up|--down]
         [--feed-angle DEG] [--kt N/M2] [--kr N/M2] [--ka N/M2] [--rpm FROM:TO:COUNT]
-        [--method sd|fd] [--steps M] [--depth-max M] [--threads T] [--json] [--out DIR]
+        [--method sd|fd] [--steps M] [--depth-max M] [--threads T]
+        [--multiplier-at DEPTH] [--json] [--out DIR]
       chatter stability lobes a_lim(n) of a tool-point structure (modes per direction:
       Hz : damping ratio : modal stiffness N/m; or --machine: the machine linearised at
       --pose, all modes up to --cutoff, default 5000 Hz, x, y, z coupled, as pkm frf) by
       the zero-order approximation and by
       semi- (sd, default) or full (fd) discretisation with M steps per tooth period
       (default 40), lowest critical depth up to --depth-max (default 0.01 m), chatter
-      frequency and kind (hopf/flip); DIR/lobes.csv and DIR/lobes.png with --out.
+      frequency and kind (hopf/flip); DIR/lobes.csv and DIR/lobes.png with --out;
+      --multiplier-at also reports the critical Floquet multiplier at that depth.
       Defaults: N = 2, D = 2 mm, straight flutes, slotting (A = a_e/D = 1), down-milling,
       feed along x, Al7075 K_tc, K_rc, K_ac (MILLING.md), 5000:25000:401 rpm.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]

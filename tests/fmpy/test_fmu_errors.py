@@ -138,3 +138,22 @@ def test_debug_logging_categories():
         drv.fmu.setDebugLogging(True, ["logNothing"])
     assert any("logNothing" in m for m in drv.errors())
     drv.free()
+
+
+def test_forces_beyond_the_declared_range_are_refused_without_a_change():
+    """min/max of the model description: |F| <= 1 MN (a force of 1e200 N was accepted and
+    gave NaN energies after fmi2OK)."""
+    drv = Driver().init({"solver.method": 2})
+    try:
+        vr = drv.vr["F_tool[1]"]
+        drv.fmu.setReal([vr], [3.0])
+        for bad in (1e200, -2e6):
+            try:
+                drv.fmu.setReal([vr], [bad])
+                raise AssertionError(f"accepted F_tool[1] = {bad}")
+            except FMICallException:
+                pass
+            assert "F_tool[1]" in drv.errors()[-1] and "outside" in drv.errors()[-1]
+            assert drv.get(["F_tool[1]"]) == [3.0]
+    finally:
+        drv.free()

@@ -110,21 +110,22 @@ def test_one_instance_on_two_threads_is_refused_call_by_call_and_not_corrupted()
 
 
 def test_a_failed_step_is_discarded_and_the_last_successful_time_is_known():
-    """10 MN on slider 1 drives the machine into a singular pose within 60 us: the
-    integrator fails; the step is discarded, the state stays at the start of the step."""
+    """1 MN on slider 1 (the largest force the FMU takes) drives the machine into a
+    singular pose within a 1 ms step (after 0.19 ms): the integrator fails; the step is
+    discarded, the state stays at the start of the step."""
     drv = Driver(name="fail").init({"solver.method": 1})
     do_step, _ = c_api(drv)
     run_points(drv, grid(1e-4, 1e-5), lambda t: (0.0, 0.0, 0.0), ["tool.r[1]"])
     t = drv.fmu.getRealStatus(2)
     before = drv.get(["tool.r[1]", "d[1]"])
     saved = drv.fmu.getFMUState()
-    drv.fmu.setReal([drv.vr["F_d[1]"]], [1e7])
-    assert do_step(drv.fmu.component, t, 1e-4, 1) == DISCARD
+    drv.fmu.setReal([drv.vr["F_d[1]"]], [1e6])
+    assert do_step(drv.fmu.component, t, 1e-3, 1) == DISCARD
     assert drv.fmu.getRealStatus(2) == t
     # The state at the start of the step (outputs re-evaluated from it: equal up to the
     # round-off of the forward-kinematics warm start, which reading outputs moves).
     assert drv.get(["tool.r[1]", "d[1]"]) == pytest.approx(before, rel=1e-12, abs=0)
-    assert do_step(drv.fmu.component, t, 1e-4, 1) == ERROR  # step failed: restore first
+    assert do_step(drv.fmu.component, t, 1e-3, 1) == ERROR  # step failed: restore first
     drv.fmu.setFMUState(saved)
     drv.fmu.setReal([drv.vr["F_d[1]"]], [0.0])
     assert do_step(drv.fmu.component, t, 1e-4, 1) == OK
