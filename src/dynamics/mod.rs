@@ -9,5 +9,5 @@ pub mod servo;
 pub mod statics;
 
 pub use model::{Loads, MachineModel, Workspace};
-pub use servo::{GravityCompensation, PoseCommand, ServoTarget};
 pub use params::{MachineParameters, Masses, Servo, ShapeChoice, TipInertia};
+pub use servo::{GravityCompensation, PoseCommand, ServoTarget};
