@@ -14,7 +14,7 @@
 
 use super::bytes::{ByteReader, ByteWriter};
 use super::instance::{CoSimModel, Value};
-use super::variables::{Causality, Start, VARIABLES, Var, VarType, Variable};
+use super::variables::{Causality, VARIABLES, Var, VarType, Variable};
 use crate::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
 use crate::error::Error;
 use crate::integrator::{RadauMemory, StepStats};
@@ -175,40 +175,6 @@ fn choice_item(v: &Variable, value: i32) -> Result<&'static str, String> {
         })
 }
 
-fn real(v: &Value) -> f64 {
-    match v {
-        Value::Real(x) => *x,
-        _ => f64::NAN,
-    }
-}
-
-fn int(v: &Value) -> i32 {
-    match v {
-        Value::Integer(x) => *x,
-        _ => i32::MIN,
-    }
-}
-
-fn boolean(v: &Value) -> bool {
-    matches!(v, Value::Boolean(true))
-}
-
-fn string(v: &Value) -> String {
-    match v {
-        Value::String(s) => s.clone(),
-        _ => String::new(),
-    }
-}
-
-fn start_value(s: Start) -> Value {
-    match s {
-        Start::Real(x) => Value::Real(x),
-        Start::Integer(x) => Value::Integer(x),
-        Start::Boolean(x) => Value::Boolean(x),
-        Start::String(x) => Value::String(x.to_string()),
-    }
-}
-
 fn command(a: &[f64; INPUTS]) -> Command {
     Command::from_array(&a[COMMAND..])
 }
@@ -352,13 +318,13 @@ impl PkmFlex {
     fn write(c: &mut Config, inputs: &mut [f64; INPUTS], var: Var, v: &Value) {
         let p = &mut c.params;
         match var {
-            Var::F_theta(i) => inputs[i] = real(v),
-            Var::F_d(i) => inputs[3 + i] = real(v),
-            Var::F_tool(i) => inputs[6 + i] = real(v),
-            Var::tool_r_cmd(i) => inputs[COMMAND + i] = real(v),
-            Var::q_cmd_theta(i) => inputs[COMMAND + 3 + i] = real(v),
-            Var::q_cmd_d(i) => inputs[COMMAND + 6 + i] = real(v),
-            Var::servo_gravity_grid => c.solver.gravity_grid = real(v),
+            Var::F_theta(i) => inputs[i] = v.real(),
+            Var::F_d(i) => inputs[3 + i] = v.real(),
+            Var::F_tool(i) => inputs[6 + i] = v.real(),
+            Var::tool_r_cmd(i) => inputs[COMMAND + i] = v.real(),
+            Var::q_cmd_theta(i) => inputs[COMMAND + 3 + i] = v.real(),
+            Var::q_cmd_d(i) => inputs[COMMAND + 6 + i] = v.real(),
+            Var::servo_gravity_grid => c.solver.gravity_grid = v.real(),
             Var::tool_r_command(_)
             | Var::tool_r(_)
             | Var::tool_dr(_)
@@ -378,46 +344,46 @@ impl PkmFlex {
             | Var::mass_ratio
             | Var::link_f_in(_)
             | Var::link_f_out(_) => {} // refused by the instance (causality)
-            Var::link_D_outer => p.link.d_outer = real(v),
-            Var::link_D_inner => p.link.d_inner = real(v),
+            Var::link_D_outer => p.link.d_outer = v.real(),
+            Var::link_D_inner => p.link.d_inner = v.real(),
             Var::link_L => {
-                p.link.length = real(v);
-                p.geometry.link_length = real(v);
+                p.link.length = v.real();
+                p.geometry.link_length = v.real();
             }
-            Var::link_E => p.link.youngs_modulus = real(v),
-            Var::link_rho => p.link.density = real(v),
-            Var::base_R => p.geometry.base_radius = real(v),
-            Var::platform_R => p.geometry.platform_radius = real(v),
-            Var::platform_thickness => p.geometry.platform_thickness = real(v),
-            Var::tool_L => p.geometry.tool_length = real(v),
-            Var::platform_joint_angle(i) => p.geometry.joint_angles[i] = real(v),
-            Var::mass_carriage => p.masses.carriage = real(v),
-            Var::mass_slider => p.masses.slider = real(v),
-            Var::mass_column => p.masses.column = real(v),
-            Var::mass_platform => p.masses.platform = real(v),
-            Var::q0_theta(i) => p.q0[i] = real(v),
-            Var::q0_d(i) => p.q0[3 + i] = real(v),
-            Var::modes => p.modes = int(v).max(0) as usize,
-            Var::shape_out_of_plane => c.shape_out = int(v),
-            Var::shape_in_plane => c.shape_in = int(v),
-            Var::shape_out_of_plane_set => c.out_set = string(v),
-            Var::shape_in_plane_set => c.in_set = string(v),
-            Var::shape_tip_inertia => c.tip = int(v),
-            Var::shape_J_in => c.j_in = real(v),
-            Var::shape_J_out => c.j_out = real(v),
-            Var::damping_zeta => p.damping_zeta = real(v),
-            Var::gravity => p.gravity = real(v),
-            Var::servo_enabled => p.servo.enabled = boolean(v),
-            Var::servo_Kp_theta => p.servo.kp_theta = real(v),
-            Var::servo_Kd_theta => p.servo.kd_theta = real(v),
-            Var::servo_Kp_d => p.servo.kp_d = real(v),
-            Var::servo_Kd_d => p.servo.kd_d = real(v),
-            Var::init_static_equilibrium => p.static_equilibrium = boolean(v),
-            Var::solver_rtol => c.solver.rtol = real(v),
-            Var::solver_atol => c.solver.atol = real(v),
-            Var::solver_max_step => c.solver.max_step = real(v),
-            Var::solver_method => c.method = int(v),
-            Var::solver_refresh_distance => c.solver.linearized.refresh_distance = real(v),
+            Var::link_E => p.link.youngs_modulus = v.real(),
+            Var::link_rho => p.link.density = v.real(),
+            Var::base_R => p.geometry.base_radius = v.real(),
+            Var::platform_R => p.geometry.platform_radius = v.real(),
+            Var::platform_thickness => p.geometry.platform_thickness = v.real(),
+            Var::tool_L => p.geometry.tool_length = v.real(),
+            Var::platform_joint_angle(i) => p.geometry.joint_angles[i] = v.real(),
+            Var::mass_carriage => p.masses.carriage = v.real(),
+            Var::mass_slider => p.masses.slider = v.real(),
+            Var::mass_column => p.masses.column = v.real(),
+            Var::mass_platform => p.masses.platform = v.real(),
+            Var::q0_theta(i) => p.q0[i] = v.real(),
+            Var::q0_d(i) => p.q0[3 + i] = v.real(),
+            Var::modes => p.modes = v.int().max(0) as usize,
+            Var::shape_out_of_plane => c.shape_out = v.int(),
+            Var::shape_in_plane => c.shape_in = v.int(),
+            Var::shape_out_of_plane_set => c.out_set = v.string(),
+            Var::shape_in_plane_set => c.in_set = v.string(),
+            Var::shape_tip_inertia => c.tip = v.int(),
+            Var::shape_J_in => c.j_in = v.real(),
+            Var::shape_J_out => c.j_out = v.real(),
+            Var::damping_zeta => p.damping_zeta = v.real(),
+            Var::gravity => p.gravity = v.real(),
+            Var::servo_enabled => p.servo.enabled = v.boolean(),
+            Var::servo_Kp_theta => p.servo.kp_theta = v.real(),
+            Var::servo_Kd_theta => p.servo.kd_theta = v.real(),
+            Var::servo_Kp_d => p.servo.kp_d = v.real(),
+            Var::servo_Kd_d => p.servo.kd_d = v.real(),
+            Var::init_static_equilibrium => p.static_equilibrium = v.boolean(),
+            Var::solver_rtol => c.solver.rtol = v.real(),
+            Var::solver_atol => c.solver.atol = v.real(),
+            Var::solver_max_step => c.solver.max_step = v.real(),
+            Var::solver_method => c.method = v.int(),
+            Var::solver_refresh_distance => c.solver.linearized.refresh_distance = v.real(),
         }
     }
 
@@ -438,7 +404,7 @@ impl PkmFlex {
         let mut inputs = [0.0; INPUTS];
         for v in VARIABLES {
             if let Some(s) = v.start {
-                Self::write(&mut c, &mut inputs, v.var, &start_value(s));
+                Self::write(&mut c, &mut inputs, v.var, &Value::from(s));
             }
         }
         c
@@ -1085,10 +1051,9 @@ mod tests {
             }
         }
         let f = |m: &mut PkmFlex, name: &str| {
-            real(
-                &m.read(super::super::variables::by_name(name).unwrap().var)
-                    .unwrap(),
-            )
+            m.read(super::super::variables::by_name(name).unwrap().var)
+                .unwrap()
+                .real()
         };
         assert!((f(&mut m, "mass_ratio") - 0.3316121508).abs() < 1e-9);
         // fixed-mass:1,2 at r = 0.33 (README: 176.3 Hz and 1340.0 Hz).
