@@ -372,7 +372,7 @@ def spectrum(t, x):
     return f, 2.0 * np.abs(X) / np.sum(w)
 
 
-def plot(result, path, teeth, speed, modes, settle):
+def plot(result, path, teeth, speed, modes, settle, until=None):
     """DIR/cell.png: the tool vibration (x, y), the cutting forces, and the spectrum of
     the vibration after `settle` s with the tooth-passing harmonics and the machine's
     modes marked."""
@@ -394,7 +394,7 @@ def plot(result, path, teeth, speed, modes, settle):
     ax[1].set(xlabel="time [ms]", ylabel="cutting force on the tool [N]")
     ax[1].legend(loc="upper right")
     ax[1].grid(alpha=0.3)
-    sel = r.t >= settle
+    sel = (r.t >= settle) & (r.t < (until if until is not None else np.inf))
     if np.count_nonzero(sel) < 16:
         sel = r.t >= r.t[len(r.t) // 2]
     f_tp = teeth * speed / 60.0
@@ -474,10 +474,12 @@ def main(argv=None):
         modes = [(float(x), "") for x in args.modes_hz.split(",") if x.strip()]
     else:
         modes = machine_modes()
-    settle = args.ramp + 0.5 * (args.stop - args.ramp)
-    plot(res, out / "cell.png", teeth, speed, modes, settle)
-    tail = res.t >= settle
-    print(f"after {settle * 1e3:.1f} ms: vibration peak-to-peak x {np.ptp(res.deviation[tail, 0]) * 1e6:.3f} µm, "
+    # The steady cut: the second half of the time at full depth (before the ramp out).
+    until = args.exit if args.exit is not None else args.stop
+    settle = args.ramp + 0.5 * (until - args.ramp)
+    plot(res, out / "cell.png", teeth, speed, modes, settle, until)
+    tail = (res.t >= settle) & (res.t < until)
+    print(f"from {settle * 1e3:.1f} to {until * 1e3:.1f} ms: vibration peak-to-peak x {np.ptp(res.deviation[tail, 0]) * 1e6:.3f} µm, "
           f"y {np.ptp(res.deviation[tail, 1]) * 1e6:.3f} µm; mean force "
           f"({', '.join(f'{x:.3f}' for x in res.force[tail].mean(axis=0))}) N")
     print(f"wrote {out / 'cell.csv'}\nwrote {out / 'cell.png'}")

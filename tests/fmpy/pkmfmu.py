@@ -20,6 +20,9 @@ PKM = pathlib.Path(os.environ.get("PKMFLEX_PKM", ROOT / "target" / "release" / "
 
 INPUTS = ([f"F_theta[{i}]" for i in (1, 2, 3)] + [f"F_d[{i}]" for i in (1, 2, 3)]
           + [f"F_tool[{i}]" for i in (1, 2, 3)])
+# The motion commands (servo setpoints), zero in the experiments of the paper.
+COMMANDS = ([f"tool.r_cmd[{i}]" for i in (1, 2, 3)] + [f"q_cmd.theta[{i}]" for i in (1, 2, 3)]
+            + [f"q_cmd.d[{i}]" for i in (1, 2, 3)])
 TOOL_DR = [f"tool.dr[{i}]" for i in (1, 2, 3)]
 TOOL_R = [f"tool.r[{i}]" for i in (1, 2, 3)]
 
@@ -31,12 +34,14 @@ PULSE_WIDTH = 1e-4
 
 def impulse_signal(stop=0.05, start=PULSE_START, width=PULSE_WIDTH, force=PULSE_FORCE):
     """The paper's rectangular pulse on F_tool as an fmpy input table (every input
-    listed, so fmpy warns about none); the repeated times are fmpy's discontinuities."""
+    listed, the motion commands at zero, so fmpy warns about none); the repeated times
+    are fmpy's discontinuities."""
     rows = []
     for t, on in [(0.0, 0), (start, 0), (start, 1), (start + width, 1), (start + width, 0),
                   (stop, 0)]:
-        rows.append((t, 0, 0, 0, 0, 0, 0, on * force[0], on * force[1], on * force[2]))
-    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in INPUTS])
+        rows.append((t, 0, 0, 0, 0, 0, 0, on * force[0], on * force[1], on * force[2])
+                    + (0.0,) * len(COMMANDS))
+    return np.array(rows, dtype=[("time", float)] + [(n, float) for n in INPUTS + COMMANDS])
 
 
 def require_fmu():
