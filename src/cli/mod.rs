@@ -11,6 +11,7 @@ mod link;
 mod lobes;
 mod machine;
 pub mod ssp;
+mod workspace;
 
 use crate::error::{Error, Result};
 use args::Args;
@@ -62,6 +63,17 @@ commands:
       --multiplier-at also reports the critical Floquet multiplier at that depth.
       Defaults: N = 2, D = 2 mm, straight flutes, slotting (A = a_e/D = 1), down-milling,
       feed along x, Al7075 K_tc, K_rc, K_ac (MILLING.md), 5000:25000:401 rpm.
+  workspace-map [machine options] [--servo on|off] [--x FROM:TO:N] [--y FROM:TO:N]
+                [--plane-z Z | --box --z FROM:TO:N] [--frequencies K]
+                [--from HZ --to HZ --points N] [--cutoff HZ] [--no-lobes]
+                [cut options of lobes] [--rpm FROM:TO:COUNT] [--threads T] [--json] [--out DIR]
+      the machine over a grid of tool positions (offsets in m from the rigid tooltip at
+      q0, platform at its q0 orientation; rigid inverse kinematics, unreachable points
+      marked): the K (default 3) lowest natural frequencies locked and with the servo,
+      static tool stiffness 1/G_jj(0), peak |G_jj| on the FRF grid (default that of frf)
+      and the lowest critical depth of lobes for the cut (default 5000:25000:21 rpm);
+      DIR/workspace.csv and heat maps (f_servo, f_locked, stiffness, peak_compliance,
+      a_lim .png) with --out. Defaults: the single point 0, plane z = 0, all cores.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
            [--method radau|linearized] [--refresh-distance D] [--rtol X] [--atol X]
@@ -155,6 +167,7 @@ pub fn run(argv: &[String]) -> Result<String> {
             rest,
             &["--json", "--no-servo", "--undeformed-start", "--residual"],
         )?),
+        "workspace-map" => workspace::workspace_map_cmd(Args::parse(rest, &workspace::FLAGS)?),
         "simulate" => machine::simulate_cmd(Args::parse(rest, &machine_flags)?),
         "bench" => bench::bench_cmd(Args::parse(rest, &["--quick"])?),
         "bench-linearized" => {

@@ -582,14 +582,24 @@ impl CoSimModel for PkmFlex {
     fn exit_initialization(&mut self) -> Result<String, String> {
         let b = self.built()?;
         let m = b.sim.model();
+        let o = b.sim.options();
+        let method = match o.method {
+            SolverMethod::Radau => "1 (radau)",
+            SolverMethod::Linearized => "2 (linearized)",
+        };
         Ok(format!(
-            "initialized: r = {:.6}, modes = {}, shapes in-plane {}, out-of-plane {}, {} independent coordinates; solver {:?}",
+            "initialized: mass_ratio = {:.6}, modes = {}, shape sets in-plane {}, out-of-plane {} \
+             ({} independent coordinates); solver.method = {method}, solver.rtol = {:e}, \
+             solver.atol = {:e}, solver.max_step = {:e} s, solver.refresh_distance = {:e}",
             m.params.mass_ratio(),
             m.params.modes,
             m.shapes.in_plane_set,
             m.shapes.out_of_plane_set,
             m.dofs(),
-            b.sim.options()
+            o.rtol,
+            o.atol,
+            o.max_step,
+            o.linearized.refresh_distance
         ))
     }
 

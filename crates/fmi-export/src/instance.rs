@@ -443,10 +443,13 @@ impl<M: CoSimModel> Instance<M> {
         FMI2_ERROR
     }
 
-    /// Checks that `func` may be called in the current state.
+    /// Checks that `func` may be called in the current state (and logs the call in
+    /// logAll, except fmi2DoStep, whose one logAll message is its summary).
     pub fn require(&self, func: &str, allowed: &[Mode]) -> CallResult {
         if allowed.contains(&self.mode) {
-            self.log(FMI2_OK, Category::All, func);
+            if func != "fmi2DoStep" {
+                self.log(FMI2_OK, Category::All, func);
+            }
             Ok(())
         } else {
             Err(self.error(
