@@ -51,17 +51,14 @@ import shutil
 import subprocess
 import sys
 import time
-from ctypes import byref
 from dataclasses import dataclass, field
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Integer, fmi2Real,
-                       fmi2ValueReference)
+from fmpy.fmi2 import FMU2Slave, fmi2Integer, fmi2Real, fmi2ValueReference
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from pkmfmu import PKM, ROOT  # noqa: E402
+from pkmfmu import PKM, ROOT, capturing_callbacks  # noqa: E402
 
 FMU_DIR = pathlib.Path(os.environ.get("PKMFLEX_FMU_DIR", ROOT / "target" / "fmu"))
 MACHINE_FMU = FMU_DIR / "PkmFlex.fmu"
@@ -144,17 +141,7 @@ class Slave:
         self.dir = extract(self.path)
         self.name = name
         self.messages = []
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(log)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, s: None)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
-        self._callbacks = cb
+        self._callbacks = cb = capturing_callbacks(self)
         self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)

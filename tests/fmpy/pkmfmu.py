@@ -61,6 +61,21 @@ def read_csv(path):
     return np.genfromtxt(path, delimiter=",", names=True)
 
 
+def capturing_callbacks(owner):
+    """fmi2CallbackFunctions whose logger appends (status, category, text) to
+    `owner.messages` (looked up at each message, so the list may be replaced)."""
+    def log(env, instance, status, category, message):
+        owner.messages.append((status, category.decode(), message.decode()))
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(log)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, s: None)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
+    from fmpy.logging import addLoggerProxy
+    addLoggerProxy(byref(cb))
+    return cb
+
+
 class Driver:
     """One PkmFlex instance through fmpy's low-level FMU2Slave, with every log message
     kept in `messages` as (status, category, text)."""
@@ -72,21 +87,11 @@ class Driver:
         self.dir = unzipdir or extract(fmu)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.messages = []
-
-        def log(env, instance, status, category, message):
-            self.messages.append((status, category.decode(), message.decode()))
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(log)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(lambda n, s: None)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(lambda p: None)
-        from fmpy.logging import addLoggerProxy
-        addLoggerProxy(byref(cb))
-        self.callbacks = cb
+        self.callbacks = capturing_callbacks(self)
         self.fmu = FMU2Slave(guid=guid or self.md.guid, unzipDirectory=self.dir,
                              modelIdentifier=self.md.coSimulation.modelIdentifier,
                              instanceName=name)
-        self.fmu.instantiate(callbacks=cb, loggingOn=logging_on)
+        self.fmu.instantiate(callbacks=self.callbacks, loggingOn=logging_on)
 
     def init(self, params=None, start=0.0, tolerance=1e-6):
         """setupExperiment, initialization mode with `params` (name -> value), exit."""
