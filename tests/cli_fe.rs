@@ -2,13 +2,7 @@
 
 mod common;
 
-use common::{assert_named_errors, assert_png, pkm, temp_dir};
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let (code, out, err) = pkm(args);
-    assert_eq!(code, 0, "{args:?}: {err}");
-    serde_json::from_str(&out).unwrap()
-}
+use common::{assert_named_errors, assert_png, json, pkm, temp_dir};
 
 fn frequencies(v: &serde_json::Value) -> Vec<f64> {
     v["modes"]

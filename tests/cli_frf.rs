@@ -3,21 +3,7 @@
 
 mod common;
 
-use common::{assert_named_errors, assert_png, pkm, temp_dir};
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let (code, out, err) = pkm(args);
-    assert_eq!(code, 0, "{args:?}: {err}");
-    serde_json::from_str(&out).unwrap()
-}
-
-fn f64s(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+use common::{assert_named_errors, assert_png, f64s, json, pkm, temp_dir};
 
 #[test]
 fn csv_png_and_json_agree_and_have_the_documented_shape() {

@@ -6,24 +6,9 @@
 
 mod common;
 
-use common::{assert_named_errors, assert_png, pkm, temp_dir};
-use nalgebra::{DMatrix, DVector, Vector3};
-use pkm_flex::dynamics::statics::static_deflection;
-use pkm_flex::dynamics::{Loads, MachineModel, MachineParameters};
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let (code, out, err) = pkm(args);
-    assert_eq!(code, 0, "{args:?}: {err}");
-    serde_json::from_str(&out).unwrap()
-}
-
-fn f64s(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+use common::static_load::loaded_tooltip;
+use common::{assert_named_errors, assert_png, f64s, json, temp_dir};
+use pkm_flex::dynamics::{MachineModel, MachineParameters};
 
 fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
@@ -98,50 +83,6 @@ fn at_the_q0_tooltip_it_equals_machine_modes_frf_and_lobes() {
     assert!((1e6 / p["stiffness_n_per_m"][0].as_f64().unwrap() - 10.4).abs() < 0.05);
 }
 
-fn tooltip(model: &MachineModel, q: &[f64]) -> Vector3<f64> {
-    let mut dep = model.mechanism.initial_guess(q);
-    model.mechanism.forward(q, &mut dep).unwrap();
-    model.mechanism.tooltip(&dep)
-}
-
-/// The static equilibrium under gravity and the tool load `f` (N), all coordinates free
-/// (servo): Newton on Q − h = 0 with its own forward-difference Jacobian (as
-/// tests/frf.rs). Returns the tooltip.
-fn loaded_tooltip(model: &MachineModel, f: [f64; 3]) -> Vector3<f64> {
-    let qf = static_deflection(model).unwrap();
-    let mut q = model.configuration(&qf);
-    let n = model.dofs();
-    let zero = vec![0.0; n];
-    let loads = Loads {
-        f_tool: f,
-        ..Default::default()
-    };
-    let residual = |q: &[f64]| -> DVector<f64> {
-        let mut dep = model.mechanism.initial_guess(q);
-        let r = model.generalized_force(q, &zero, &loads, &mut dep).unwrap();
-        DVector::from_iterator(n, (0..n).map(|k| r[k]))
-    };
-    let r0 = residual(&q);
-    let mut jac = DMatrix::zeros(n, n);
-    for c in 0..n {
-        let mut qp = q.clone();
-        qp[c] += 1e-7;
-        jac.set_column(c, &((residual(&qp) - &r0) / 1e-7));
-    }
-    let lu = jac.lu();
-    for _ in 0..60 {
-        let dq = lu.solve(&residual(&q)).unwrap();
-        for c in 0..n {
-            q[c] -= dq[c];
-        }
-        if dq.amax() < 1e-16 {
-            break;
-        }
-    }
-    assert!(residual(&q).amax() < 1e-10);
-    tooltip(model, &q)
-}
-
 #[test]
 fn the_pose_is_the_inverse_kinematics_and_the_stiffness_a_static_solve() {
     let offset = [0.004, -0.003, 0.002];
@@ -178,12 +119,13 @@ fn the_pose_is_the_inverse_kinematics_and_the_stiffness_a_static_solve() {
         .fold(0.0, f64::max);
     let turn = rot.angle_to(&rot0);
     let mut k_fd = [0.0; 3];
+    let all: Vec<usize> = (0..model.dofs()).collect(); // the servo: every coordinate free
     for j in 0..3 {
         let mut f = [0.0; 3];
         f[j] = 1.0;
-        let plus = loaded_tooltip(&model, f);
+        let plus = loaded_tooltip(&model, &all, f);
         f[j] = -1.0;
-        let minus = loaded_tooltip(&model, f);
+        let minus = loaded_tooltip(&model, &all, f);
         k_fd[j] = 2.0 / (plus[j] - minus[j]);
     }
     let k = f64s(&p["stiffness_n_per_m"]);

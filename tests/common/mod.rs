@@ -1,6 +1,9 @@
-//! Helpers shared by the command-line tests: run `pkm`, check PNGs and named errors.
+//! Helpers shared by the integration tests: run `pkm` (and read its `--json`), check PNGs
+//! and named errors; [`static_load`]: an independent static solve of the machine.
 
 #![allow(dead_code)]
+
+pub mod static_load;
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -82,4 +85,20 @@ pub fn assert_same_text(fresh: &str, old: &str, tol: f64) {
             }
         }
     }
+}
+
+/// Runs `pkm` with `args`, which must succeed, and parses its standard output as JSON.
+pub fn json(args: &[&str]) -> serde_json::Value {
+    let (code, out, err) = pkm(args);
+    assert_eq!(code, 0, "{args:?}: {err}");
+    serde_json::from_str(&out).unwrap()
+}
+
+/// The numbers of a JSON array.
+pub fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
 }
