@@ -12,12 +12,15 @@ use super::*;
 use std::f64::consts::PI;
 use std::time::Instant;
 
-fn mode() -> ModalParameters {
+/// The published 1-DOF benchmark's mode (Insperger & Stépán 2004): 922 Hz, ζ = 0.011,
+/// m = 0.03993 kg.
+pub(super) fn mode() -> ModalParameters {
     let w = 2.0 * PI * 922.0;
     ModalParameters::new(922.0, 0.011, 0.03993 * w * w)
 }
 
-fn one_dof() -> ToolPointStructure {
+/// The benchmark structure, flexible in x only.
+pub(super) fn one_dof() -> ToolPointStructure {
     ToolPointStructure::from_modes(&[mode()], &[], &[]).unwrap()
 }
 
@@ -25,7 +28,8 @@ fn two_dof() -> ToolPointStructure {
     ToolPointStructure::from_modes(&[mode()], &[mode()], &[]).unwrap()
 }
 
-fn cut(ae: f64) -> Cut {
+/// The benchmark cut: N = 2, K_t = 6e8, K_n = 2e8 N/m², down-milling at a_e/D = `ae`.
+pub(super) fn cut(ae: f64) -> Cut {
     Cut {
         teeth: 2,
         radial_immersion: ae,

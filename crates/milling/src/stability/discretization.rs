@@ -834,26 +834,8 @@ fn dense_dominant(phi: &DMatrix<f64>) -> (Complex<f64>, DVector<Complex<f64>>) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::stability::cut::MillingMode;
+    use crate::stability::benchmarks::{cut, one_dof};
     use crate::stability::structure::ModalParameters;
-
-    fn benchmark_1dof() -> ToolPointStructure {
-        let w = 2.0 * PI * 922.0;
-        let k = 0.03993 * w * w;
-        ToolPointStructure::from_modes(&[ModalParameters::new(922.0, 0.011, k)], &[], &[]).unwrap()
-    }
-
-    fn cut(ae: f64) -> Cut {
-        Cut {
-            teeth: 2,
-            radial_immersion: ae,
-            mode: MillingMode::Down,
-            k_tc: 6e8,
-            k_rc: 2e8,
-            k_ac: 0.0,
-            ..Cut::default()
-        }
-    }
 
     /// A plain reference: the semi-discretisation with the whole state delayed, the
     /// monodromy as a dense product of m step matrices (z = (x_k, x_{k−1}, …, x_{k−m})),
@@ -963,7 +945,7 @@ mod tests {
     /// and the early exit is an upper bound.
     #[test]
     fn estimate_matches_eigenvalues() {
-        let s = benchmark_1dof();
+        let s = one_dof();
         for method in [DiscretizationMethod::Semi, DiscretizationMethod::Full] {
             let mut model = FloquetModel::new(&s, &cut(0.5), method, 30).unwrap();
             for (rpm, depth) in [(8_000.0, 1e-3), (15_000.0, 4e-3), (22_000.0, 2e-3)] {
