@@ -167,11 +167,7 @@ pub unsafe fn fmi2Instantiate<M: CoSimModel>(
             }
             None => return refuse("fmuGUID is NULL".into()),
         }
-        let inst = Box::new(Instance::<M>::new(
-            &name,
-            callbacks,
-            loggingOn != FMI2_FALSE,
-        ));
+        let inst = Instance::<M>::new(&name, callbacks, loggingOn != FMI2_FALSE);
         inst.log(
             FMI2_OK,
             Category::Events,
@@ -180,7 +176,7 @@ pub unsafe fn fmi2Instantiate<M: CoSimModel>(
                 d.model_identifier, d.guid
             ),
         );
-        registry::insert(*inst)
+        registry::insert(inst)
     }));
     r.unwrap_or(std::ptr::null_mut())
 }
