@@ -15,19 +15,21 @@
 use super::bytes::{ByteReader, ByteWriter};
 use super::instance::{CoSimModel, Value};
 use super::variables::{Causality, VARIABLES, Var, VarType, Variable};
-use crate::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
-use crate::error::Error;
-use crate::integrator::{RadauMemory, StepStats};
-use crate::link::shape::Family;
-use crate::link::shape_set::{MAX_MODES, ShapeSet};
-use crate::simulation::linearized::{
+use pkm_core::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
+use pkm_core::error::Error;
+use pkm_core::integrator::{RadauMemory, StepStats};
+use pkm_core::link::shape::Family;
+use pkm_core::link::shape_set::{MAX_MODES, ShapeSet};
+use pkm_core::simulation::linearized::{
     Linearization, LinearizedOptions, LinearizedStats, LinearizedStepper, Propagator,
 };
-use crate::simulation::machine_plant::EnergyModel;
-use crate::simulation::outputs::OUTPUT_VALUES;
-use crate::simulation::reference::{COMMAND_VALUES, Command};
-use crate::simulation::simulator::LinearState;
-use crate::simulation::{MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions};
+use pkm_core::simulation::machine_plant::EnergyModel;
+use pkm_core::simulation::outputs::OUTPUT_VALUES;
+use pkm_core::simulation::reference::{COMMAND_VALUES, Command};
+use pkm_core::simulation::simulator::LinearState;
+use pkm_core::simulation::{
+    MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions,
+};
 
 /// Number of Real inputs: the loads F_theta, F_d, F_tool (0..9), then the commanded
 /// motion tool.r_cmd, q_cmd.theta, q_cmd.d (9..18).
