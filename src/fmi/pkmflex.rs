@@ -617,9 +617,7 @@ impl CoSimModel for PkmFlex {
         let warnings = sim.take_warnings();
         let now = sim.inputs();
         let now_command = sim.command().to_array();
-        self.core.inputs[..3].copy_from_slice(&now.f_theta);
-        self.core.inputs[3..6].copy_from_slice(&now.f_d);
-        self.core.inputs[6..9].copy_from_slice(&now.f_tool);
+        self.core.inputs[..COMMAND].copy_from_slice(&now.to_array());
         self.core.inputs[COMMAND..].copy_from_slice(&now_command);
         self.core.derivatives = [0.0; INPUTS];
         self.core.outputs = None;

@@ -1,7 +1,7 @@
 """A fixed scenario over the C API of both FMUs under valgrind's memcheck: `pkm bench-cell`
 (Rust, loads PkmFlex.so and MillingForce.so with dlopen and runs the milling cell through
 their C functions: instantiate, initialize, set/get, input derivatives, output
-derivatives, steps, free; src/cell/importer.rs) with the linearized method for a short
+derivatives, steps, free; crates/pkm-tools/src/cell/importer.rs) with the linearized method for a short
 cut. No Python under valgrind, so no suppression file is needed.
 
 Clean means: no memcheck error (invalid read/write, use of uninitialised values, invalid

@@ -7,7 +7,7 @@ use crate::link::LinkProperties;
 use crate::link::shape::{Direction, Family};
 use crate::link::shape_set::{ShapeSet, validate_modes};
 pub use crate::mechanism::Masses;
-use crate::mechanism::{ACTUATED, Geometry, Q_A0};
+use crate::mechanism::{ACTUATED, CHAINS, Geometry, Q_A0};
 
 /// Which admissible functions a direction uses (`shape.in_plane`, `shape.out_of_plane`,
 /// `shape.*_set`).
@@ -179,8 +179,8 @@ impl Default for MachineParameters {
 }
 
 impl MachineParameters {
-    /// Number of links sharing the platform mass.
-    pub const LINKS: f64 = 3.0;
+    /// Number of links sharing the platform mass: one per chain.
+    pub const LINKS: f64 = CHAINS as f64;
 
     /// Mass ratio r = (M_pf + M_sp)/(n m) (MODEL.md Sec. 3).
     pub fn mass_ratio(&self) -> f64 {

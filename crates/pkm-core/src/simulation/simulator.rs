@@ -683,14 +683,9 @@ impl Simulator {
 
     /// A snapshot of everything that influences the future.
     pub fn snapshot(&self) -> Snapshot {
-        let v = &self.inputs.value;
-        let mut inputs = [0.0; 9];
-        inputs[..3].copy_from_slice(&v.f_theta);
-        inputs[3..6].copy_from_slice(&v.f_d);
-        inputs[6..].copy_from_slice(&v.f_tool);
         Snapshot {
             state: self.state.clone(),
-            inputs,
+            inputs: self.inputs.value.to_array(),
             integrator: self.integrator.memory(),
             linearized: self.linear.clone(),
             command: self.command.value.to_array(),

@@ -6,6 +6,7 @@
 use super::args::Args;
 use pkm_core::dynamics::{Loads, MachineModel, MachineParameters};
 use pkm_core::error::{Error, Result};
+use pkm_core::simulation::experiment::ImpulseExperiment;
 use pkm_core::simulation::{Outputs, Simulator, SolverMethod, SolverOptions};
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -68,12 +69,11 @@ fn relative_error(run: &Run, reference: &Run) -> f64 {
     err / peak.max(f64::MIN_POSITIVE)
 }
 
+/// The paper's impulse (MODEL.md Sec. 6), by the experiment's own pulse rule.
 fn pulse(t: f64) -> (Loads, Loads) {
-    let on = (0.01 - 1e-12..0.0101 - 1e-12).contains(&t);
-    let f = if on { [1.0, 1.0, 10.0] } else { [0.0; 3] };
     (
         Loads {
-            f_tool: f,
+            f_tool: ImpulseExperiment::default().tool_load(t),
             ..Loads::default()
         },
         Loads::default(),

@@ -5,6 +5,7 @@
 use super::args::Args;
 use crate::package::{write_fmu, write_milling_force_fmu};
 use pkm_core::error::{Error, Result};
+use pkm_core::simulation::experiment::ImpulseExperiment;
 use std::path::PathBuf;
 
 /// The directory of the running executable (`target/release` for `pkm`).
@@ -154,6 +155,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
          fmi2SetReal(F_tool) + fmi2DoStep + fmi2GetReal(tool.dr) per step, best of {repeat}\n"
     );
     let method_vr = vr("solver.method");
+    let impulse = ImpulseExperiment::default();
     for (method, method_name) in [(1, "radau"), (2, "linearized")] {
         for h in [1e-5, 1e-4] {
             let n = (stop / h).round() as usize;
@@ -177,8 +179,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
                     let total = std::time::Instant::now();
                     for k in 0..n {
                         let t = k as f64 * h;
-                        let on = (0.01 - 1e-12..0.0101 - 1e-12).contains(&t);
-                        let f = if on { [1.0, 1.0, 10.0] } else { [0.0; 3] };
+                        let f = impulse.tool_load(t);
                         ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
                         let s = std::time::Instant::now();
                         ok(

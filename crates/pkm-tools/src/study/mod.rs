@@ -7,16 +7,18 @@ pub mod paper;
 pub mod recommend;
 pub mod sweep;
 
+use pkm_core::dynamics::MachineParameters;
 use pkm_core::error::{Error, Result, require_non_negative};
 use pkm_core::link::LinkProperties;
 use pkm_core::link::rayleigh_ritz::TipLoad;
 use pkm_core::link::shape::{MAX_TIP_RATIO, TipRatios};
+use pkm_core::mechanism::Masses;
 
 /// Number of links sharing the platform mass (M = m_platform / n).
-pub const LINKS: f64 = 3.0;
+pub const LINKS: f64 = MachineParameters::LINKS;
 
 /// Table 1 platform + spindle mass (kg).
-pub const TABLE1_PLATFORM_MASS: f64 = 0.158;
+pub const TABLE1_PLATFORM_MASS: f64 = Masses::TABLE1.platform;
 
 /// The link and tip of one single-link study case.
 #[derive(Debug, Clone, Copy, PartialEq)]
