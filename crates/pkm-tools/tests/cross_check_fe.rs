@@ -3,7 +3,6 @@
 
 use pkm_core::dynamics::{MachineParameters, ShapeChoice};
 use pkm_core::link::Family;
-mod common;
 
 use pkm_tools::study::cross_check::{CrossCheck, cross_check};
 
@@ -39,10 +38,6 @@ fn assert_converges(c: &CrossCheck, label: &str, final_gap: f64) {
 fn recommended_sets_converge_to_the_fe_reference() {
     let c = cross_check(&MachineParameters::default()).unwrap();
     assert_converges(&c, "recommended", 3e-5);
-    // The README table (`pkm cross-check > tests/readme/cross_check.txt`) is current.
-    let committed = common::committed("cross_check.txt");
-    let table = &committed[committed.find("| mode |").expect("table")..];
-    common::assert_same_text(&c.table(18), table, 1e-6);
 }
 
 #[test]

@@ -1,5 +1,7 @@
-//! The README's figures (tests/readme/) are what the commands it names produce on
-//! this code: regenerate them and compare.
+//! Documentation checks, not verification: the README's figures (tests/readme/) are
+//! what the commands it names produce on this code (regenerated and compared, so they
+//! compare the code with its own earlier output). What the figures are checked against
+//! is in the verification tests (cli_*, frf, machine_*, cross_check_fe).
 
 mod common;
 

@@ -1,9 +1,13 @@
-//! The README's whole-machine FE tables and figures (tests/readme/) are what the
-//! commands it names produce on this code: regenerate them and compare.
+//! Documentation checks, not verification: the README's whole-machine FE tables and
+//! figures (tests/readme/) are what the commands it names produce on this code
+//! (regenerated and compared with the committed copies). The FE model is verified in
+//! cli_fe and cross_check_fe.
 
 mod common;
 
 use common::{assert_png, assert_same_text, committed, pkm_ok, temp_dir};
+use pkm_core::dynamics::MachineParameters;
+use pkm_tools::study::cross_check::cross_check;
 
 #[test]
 fn fe_modes_table_is_current() {
@@ -39,4 +43,13 @@ fn shape_study_is_current() {
         assert_png(&dir, png);
     }
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn cross_check_table_is_current() {
+    // `pkm cross-check > tests/readme/cross_check.txt`
+    let c = cross_check(&MachineParameters::default()).unwrap();
+    let committed = committed("cross_check.txt");
+    let table = &committed[committed.find("| mode |").expect("table")..];
+    assert_same_text(&c.table(18), table, 1e-6);
 }
