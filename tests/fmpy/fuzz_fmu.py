@@ -88,8 +88,7 @@ ALLOWED = {
     "get": {INIT, STEP_COMPLETE, STEP_FAILED, TERMINATED_MODE, ERROR_MODE},
     "set": {INSTANTIATED, INIT, STEP_COMPLETE},
     "fmi2SetRealInputDerivatives": {INSTANTIATED, INIT, STEP_COMPLETE},
-    "fmi2GetRealOutputDerivatives": {INIT, STEP_COMPLETE, STEP_FAILED, TERMINATED_MODE,
-                                     ERROR_MODE},
+    "fmi2GetRealOutputDerivatives": {STEP_COMPLETE, STEP_FAILED, TERMINATED_MODE, ERROR_MODE},
     "fmi2DoStep": {STEP_COMPLETE},
     "fmi2CancelStep": set(),  # never allowed here: no asynchronous step is pending
     "status": {STEP_COMPLETE, STEP_FAILED, TERMINATED_MODE},

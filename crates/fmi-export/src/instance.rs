@@ -211,6 +211,8 @@ pub mod masks {
         Terminated,
         Error,
     ];
+    /// fmi2GetRealOutputDerivatives: as fmi2GetXXX, but not in initialization mode.
+    pub const OUTPUT_DERIVATIVES: &[Mode] = &[StepComplete, StepFailed, Terminated, Error];
     /// fmi2SetXXX, fmi2SetRealInputDerivatives.
     pub const SET: &[Mode] = &[Instantiated, InitializationMode, StepComplete];
     /// fmi2DoStep.
@@ -757,7 +759,7 @@ impl<M: CoSimModel> Instance<M> {
         orders: &[fmi2Integer],
     ) -> CallResult<Vec<f64>> {
         const F: &str = "fmi2GetRealOutputDerivatives";
-        self.require(F, masks::GET)?;
+        self.require(F, masks::OUTPUT_DERIVATIVES)?;
         let mut out = Vec::with_capacity(vrs.len());
         for (&vr, &order) in vrs.iter().zip(orders) {
             let v = self.lookup(F, vr)?;
