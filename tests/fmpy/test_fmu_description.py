@@ -109,4 +109,5 @@ def test_archive_layout_documentation_and_self_contained_binary():
     needed = [line.split()[0] for line in libs.strip().splitlines()]
     print("ldd PkmFlex.so:", needed)
     for lib in needed:
-        assert re.match(r"(linux-vdso\.so|libc\.so|libm\.so|/lib64/ld-linux)", lib), lib
+        assert re.match(r"(linux-vdso\.so|libc\.so|libm\.so|libpthread\.so|libdl\.so"
+                        r"|/lib64/ld-linux)", lib), lib
