@@ -47,8 +47,7 @@ def impulse_signal(stop=0.05, start=PULSE_START, width=PULSE_WIDTH, force=PULSE_
 def require_fmu():
     if not FMU.exists():
         raise FileNotFoundError(
-            f"{FMU} does not exist: build it with `cargo build --release && "
-            f"target/release/pkm package-fmu` (or run .ci/test)")
+            f"{FMU} does not exist: build it with .ci/build-fmu (after .ci/setup)")
     return FMU
 
 
