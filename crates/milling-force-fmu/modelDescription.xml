@@ -168,15 +168,19 @@
     <ScalarVariable name="runout.angle" valueReference="27" description="Radial runout: angle of the offset, from tooth 1" causality="parameter" variability="fixed">
       <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
     </ScalarVariable>
+    <!-- 29 -->
+    <ScalarVariable name="feed_direction" valueReference="28" description="Feed direction of a toolpath: turns the feed frame x_F by this angle from feed_angle (total psi = feed_angle + feed_direction), held over a step; a master sets it to the direction of the path tangent" causality="input" variability="continuous">
+      <Real unit="rad" displayUnit="deg" start="0.0" min="-6.283185307179586" max="6.283185307179586"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="7" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="8" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="9" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="10" dependencies="1 2 4 5 6" dependenciesKind="dependent dependent dependent dependent dependent"/>
-      <Unknown index="11" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
-      <Unknown index="12" dependencies="1 2 4 6" dependenciesKind="dependent dependent dependent dependent"/>
+      <Unknown index="7" dependencies="1 2 4 6 29" dependenciesKind="dependent dependent dependent dependent dependent"/>
+      <Unknown index="8" dependencies="1 2 4 6 29" dependenciesKind="dependent dependent dependent dependent dependent"/>
+      <Unknown index="9" dependencies="1 2 4 6 29" dependenciesKind="dependent dependent dependent dependent dependent"/>
+      <Unknown index="10" dependencies="1 2 4 5 6 29" dependenciesKind="dependent dependent dependent dependent dependent dependent"/>
+      <Unknown index="11" dependencies="1 2 4 6 29" dependenciesKind="dependent dependent dependent dependent dependent"/>
+      <Unknown index="12" dependencies="1 2 4 6 29" dependenciesKind="dependent dependent dependent dependent dependent"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="7"/>

@@ -11,6 +11,13 @@
 //! derivatives (`fmi2SetRealInputDerivatives`, order 1) are taken for `dr`: inside a step
 //! it is dr + ḋr·(t − t_c), after the step it holds its value at the end of the step and
 //! the derivative is zero; they also enter the output derivative of `F_tool`.
+//!
+//! The input `feed_direction` δ (a toolpath's tangent) turns the feed frame: the model
+//! sees dr rotated by −δ and its force is rotated back by +δ, so a constant δ is the same
+//! cut as the parameter `feed_angle` + δ (MILLING.md Sec. 1, ψ). δ is held over a step; the
+//! surface history stays in the feed frame, so a turning feed frame takes the previous
+//! passage's displacement in the current frame (an error of δ̇·τ relative to the
+//! displacement: 1e-3 on a 5 mm radius at 300 mm/min).
 
 pub mod variables;
 
@@ -169,6 +176,7 @@ fn write(p: &mut Parameters, inputs: &mut Inputs, var: Var, v: &Value) {
         Var::a_p => inputs.a_p = v.real(),
         Var::n => inputs.n = v.real(),
         Var::f_z => inputs.f_z = v.real(),
+        Var::feed_direction => {} // the adapter's own input (MillingForce::set)
         Var::F_tool(_) | Var::power | Var::h_max | Var::teeth_in_cut => {} // refused by the instance
         Var::teeth => p.teeth = v.int(),
         Var::D => p.diameter = v.real(),
@@ -196,6 +204,8 @@ pub struct MillingForce {
     inputs: Inputs,
     start: f64,
     model: Option<MillingForceModel>,
+    /// `feed_direction` δ (rad): the feed frame turned by δ from `feed_angle`.
+    feed_direction: f64,
     /// The inputs given to the model differ from `inputs`.
     dirty: bool,
 }
@@ -206,7 +216,17 @@ pub struct MillingForceState {
     params: Parameters,
     inputs: Inputs,
     start: f64,
+    feed_direction: f64,
     model: Option<MillingState>,
+}
+
+/// (x, y) of a vector in {O} rotated by `angle` about z (the z component unchanged).
+fn turned(v: [f64; 3], angle: f64) -> [f64; 3] {
+    if angle == 0.0 {
+        return v;
+    }
+    let (s, c) = angle.sin_cos();
+    [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]
 }
 
 impl MillingForce {
@@ -220,16 +240,29 @@ impl MillingForce {
             self.model = Some(MillingForceModel::new(cutter, options).map_err(fmu_names)?);
             self.dirty = true;
         }
+        let inputs = self.model_inputs(self.inputs);
         let m = self.model.as_mut().expect("built");
         if self.dirty {
-            m.set_inputs(self.inputs).map_err(fmu_names)?;
+            m.set_inputs(inputs).map_err(fmu_names)?;
             self.dirty = false;
         }
         Ok(m)
     }
 
+    /// The inputs in the turned feed frame: dr and its rate rotated by −δ.
+    fn model_inputs(&self, mut inputs: Inputs) -> Inputs {
+        inputs.dr = turned(inputs.dr, -self.feed_direction);
+        inputs.dr_dot = turned(inputs.dr_dot, -self.feed_direction);
+        inputs
+    }
+
+    /// The outputs in {O}: the force and its rate rotated back by +δ.
     fn outputs(&mut self) -> Result<Outputs, String> {
-        Ok(self.model()?.outputs())
+        let delta = self.feed_direction;
+        let mut out = self.model()?.outputs();
+        out.force = turned(out.force, delta);
+        out.force_rate = turned(out.force_rate, delta);
+        Ok(out)
     }
 }
 
@@ -256,6 +289,7 @@ impl CoSimModel for MillingForce {
                 i
             },
             start: 0.0,
+            feed_direction: 0.0,
             model: None,
             dirty: true,
         }
@@ -269,6 +303,7 @@ impl CoSimModel for MillingForce {
             Var::a_p => r(self.inputs.a_p),
             Var::n => r(self.inputs.n),
             Var::f_z => r(self.inputs.f_z),
+            Var::feed_direction => r(self.feed_direction),
             Var::F_tool(i) => r(self.outputs()?.force[i]),
             Var::power => r(self.outputs()?.power),
             Var::h_max => r(self.outputs()?.max_chip),
@@ -320,7 +355,10 @@ impl CoSimModel for MillingForce {
         if v.causality == fmi_export::description::Causality::Parameter {
             self.model = None;
         }
-        write(&mut self.params, &mut self.inputs, v.var, &value);
+        match v.var {
+            Var::feed_direction => self.feed_direction = value.real(),
+            _ => write(&mut self.params, &mut self.inputs, v.var, &value),
+        }
         self.dirty = true;
         Ok(())
     }
@@ -329,7 +367,7 @@ impl CoSimModel for MillingForce {
         match v.var {
             Var::dr(_) => Ok(()),
             _ => Err(format!(
-                "{}: input derivatives are taken for dr only (a_p, n and f_z are held over a step)",
+                "{}: input derivatives are taken for dr only (a_p, n, f_z and feed_direction are held over a step)",
                 v.name
             )),
         }
@@ -343,7 +381,7 @@ impl CoSimModel for MillingForce {
                 Ok(())
             }
             _ => Err(format!(
-                "{}: input derivatives are taken for dr only (a_p, n and f_z are held over a step)",
+                "{}: input derivatives are taken for dr only (a_p, n, f_z and feed_direction are held over a step)",
                 v.name
             )),
         }
@@ -385,12 +423,13 @@ impl CoSimModel for MillingForce {
         // Everything that could refuse the step is checked before the model moves (the
         // instance has checked t against its time, and h > 0).
         next.validate().map_err(fmu_names)?;
+        let given = self.model_inputs(next);
         let m = self.model()?;
         if !(t + h).is_finite() || t + h < m.time() {
             return Err(format!("cannot step from {t:e} by {h:e} s"));
         }
         m.step_to(t + h).map_err(fmu_names)?;
-        m.set_inputs(next).map_err(fmu_names)?;
+        m.set_inputs(given).map_err(fmu_names)?;
         self.inputs = next;
         Ok(())
     }
@@ -408,6 +447,7 @@ impl CoSimModel for MillingForce {
             params: self.params.clone(),
             inputs: self.inputs,
             start: self.start,
+            feed_direction: self.feed_direction,
             model,
         })
     }
@@ -417,6 +457,7 @@ impl CoSimModel for MillingForce {
             params: s.params.clone(),
             inputs: s.inputs,
             start: s.start,
+            feed_direction: s.feed_direction,
             model: None,
             dirty: true,
         };
@@ -455,6 +496,7 @@ impl CoSimModel for MillingForce {
             ],
         );
         w.f64(s.start);
+        w.f64(s.feed_direction);
         w.bool(s.model.is_some());
         if let Some(m) = &s.model {
             w.f64s(&m.to_words());
@@ -471,6 +513,7 @@ impl CoSimModel for MillingForce {
         let [runout_offset, runout_angle] = r.f64_array::<2>("runout")?;
         let [x, y, z, xd, yd, zd, a_p, n, f_z] = r.f64_array::<9>("inputs")?;
         let start = r.f64("start time")?;
+        let feed_direction = r.f64("feed_direction")?;
         let params = Parameters {
             teeth,
             diameter,
@@ -501,6 +544,9 @@ impl CoSimModel for MillingForce {
         if !start.is_finite() {
             return Err(format!("corrupt FMU state: start time {start}"));
         }
+        if !(feed_direction.is_finite() && feed_direction.abs() <= std::f64::consts::TAU) {
+            return Err(format!("corrupt FMU state: feed_direction {feed_direction}"));
+        }
         inputs
             .validate()
             .map_err(|e| format!("corrupt FMU state: {e}"))?;
@@ -521,6 +567,7 @@ impl CoSimModel for MillingForce {
             params,
             inputs,
             start,
+            feed_direction,
             model,
         })
     }
@@ -616,4 +663,67 @@ mod tests {
             api::fmi2FreeInstance::<MillingForce>(c);
         }
     }
+    /// A cut with dr(t) wandering in x and y; `set` gives the parameters and inputs by
+    /// name before initialization. The force at every communication point.
+    fn cut(set: &[(&str, f64)], steps: usize) -> (MillingForce, Vec<[f64; 3]>) {
+        let mut m = MillingForce::new();
+        let v = |name: &str| variables::by_name(name).unwrap();
+        for (name, x) in set {
+            m.set(v(name), Value::Real(*x)).unwrap();
+        }
+        m.set(v("a_p"), Value::Real(0.2e-3)).unwrap();
+        m.exit_initialization().unwrap();
+        let mut forces = Vec::new();
+        for k in 0..steps {
+            let t = k as f64 * 1e-5;
+            m.set(v("dr[1]"), Value::Real(2e-7 * (900.0 * t).sin())).unwrap();
+            m.set(v("dr[2]"), Value::Real(-1e-7 * (1300.0 * t).cos())).unwrap();
+            let f = m.outputs().unwrap().force;
+            forces.push(f);
+            m.do_step(t, 1e-5).unwrap();
+        }
+        (m, forces)
+    }
+
+    #[test]
+    fn a_constant_feed_direction_is_the_cut_at_feed_angle_plus_it() {
+        let (_, by_input) = cut(&[("feed_angle", 0.2), ("feed_direction", 0.5)], 300);
+        let (_, by_parameter) = cut(&[("feed_angle", 0.7)], 300);
+        let peak = by_parameter.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+        assert!(peak > 0.1, "the cut makes a force: {peak}");
+        for (a, b) in by_input.iter().zip(&by_parameter) {
+            for i in 0..3 {
+                assert!((a[i] - b[i]).abs() <= 1e-12 * peak, "{a:?} vs {b:?}");
+            }
+        }
+        // and it is not the cut along x
+        let (_, along_x) = cut(&[], 300);
+        let d = along_x.iter().zip(&by_parameter).map(|(a, b)| (a[0] - b[0]).abs());
+        assert!(d.fold(0.0, f64::max) > 0.1 * peak);
+    }
+
+    #[test]
+    fn the_feed_direction_is_in_the_fmu_state_and_its_bytes() {
+        let (mut m, _) = cut(&[("feed_direction", -1.1)], 40);
+        let state = m.get_state().unwrap();
+        let mut w = ByteWriter::new();
+        MillingForce::serialize(&state, &mut w);
+        let v = variables::by_name("feed_direction").unwrap();
+        m.set(v, Value::Real(0.3)).unwrap();
+        m.set_state(&state).unwrap();
+        assert_eq!(m.get(v).unwrap(), Value::Real(-1.1));
+        let bytes = w.into_bytes();
+        let back = MillingForce::deserialize(&mut ByteReader::new(&bytes)).unwrap();
+        assert_eq!(back.feed_direction, -1.1);
+        let mut fresh = MillingForce::new();
+        fresh.set_state(&back).unwrap();
+        assert_eq!(fresh.outputs().unwrap().force, m.outputs().unwrap().force);
+        assert!(
+            MillingForce::new()
+                .check_input_derivative(v)
+                .unwrap_err()
+                .contains("feed_direction are held")
+        );
+    }
 }
+
