@@ -555,6 +555,10 @@
     <ScalarVariable name="tool.r_command[3]" valueReference="116" description="Commanded tooltip position in frame O, z: the rigid tooltip of the commanded pose plus the tooltip's static deflection offset at t = 0 (the initial tooltip while no motion is commanded); tool.deviation = tool.r - tool.r_command" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
+    <!-- 118 -->
+    <ScalarVariable name="slider.d_max" valueReference="117" description="Top of the slider travel: a commanded pose with a slider height d_i above it (or below 0, the base) leaves the workspace and is refused (fmi2Discard); Table 1 gives no column height" causality="parameter" variability="fixed">
+      <Real unit="m" start="0.3" min="0.0"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>

@@ -261,6 +261,7 @@ impl PkmFlex {
             Var::q_cmd_theta(i) => r(self.core.inputs[COMMAND + 3 + i]),
             Var::q_cmd_d(i) => r(self.core.inputs[COMMAND + 6 + i]),
             Var::servo_gravity_grid => r(c.solver.gravity_grid),
+            Var::slider_d_max => r(c.solver.slider_max),
             Var::tool_v(i) => r(self.current_outputs()?.tool_v[i]),
             Var::tool_a(i) => r(self.current_outputs()?.tool_a[i]),
             Var::theta(i) => r(self.current_outputs()?.theta[i]),
@@ -327,6 +328,7 @@ impl PkmFlex {
             Var::q_cmd_theta(i) => inputs[COMMAND + 3 + i] = v.real(),
             Var::q_cmd_d(i) => inputs[COMMAND + 6 + i] = v.real(),
             Var::servo_gravity_grid => c.solver.gravity_grid = v.real(),
+            Var::slider_d_max => c.solver.slider_max = v.real(),
             Var::tool_r_command(_)
             | Var::tool_r(_)
             | Var::tool_dr(_)

@@ -70,6 +70,7 @@ SSP = FMU_DIR / "MillingCell.ssp"
 MACHINE_PARAMETERS = {"damping.zeta": 0.02, "solver.method": 2}
 
 DEVIATION = [f"tool.deviation[{i}]" for i in (1, 2, 3)]
+R_CMD = [f"tool.r_cmd[{i}]" for i in (1, 2, 3)]
 VELOCITY = [f"tool.v[{i}]" for i in (1, 2, 3)]
 FORCE = [f"F_tool[{i}]" for i in (1, 2, 3)]
 DR = [f"dr[{i}]" for i in (1, 2, 3)]
@@ -194,8 +195,9 @@ class Slave:
 
         return get, put, put_der, get_der
 
-    def errors(self):
-        return [m for s, _, m in self.messages if s >= 3]
+    def errors(self, discard=False):
+        """Messages logged with status fmi2Error or worse (or fmi2Discard with `discard`)."""
+        return [m for s, _, m in self.messages if s >= (2 if discard else 3)]
 
     def free(self):
         try:
@@ -208,14 +210,24 @@ class Slave:
 
 def run_cell(depth=1e-4, speed=None, stop=0.02, step=1e-5, order="machine-first",
              derivatives="none", machine_fmu=MACHINE_FMU, process_fmu=PROCESS_FMU,
-             machine_parameters=None, process_parameters=None, feed=None):
+             machine_parameters=None, process_parameters=None, feed=None, motion=None,
+             replay_from=None, record=()):
     """Runs the cell with our master; returns a CellResult with the values at every
     communication point t_0 .. t_N (force = the F_tool given to PkmFlex for the step
     starting there; at t_N the last value read).
 
     depth: a_p in m (a number) or a DepthProfile / any function of t; speed: n in rpm
     (None: the FMU's start); feed: f_z in m (None: the FMU's start). machine_parameters
-    default to MACHINE_PARAMETERS; process_parameters to none (the FMU's defaults)."""
+    default to MACHINE_PARAMETERS; process_parameters to none (the FMU's defaults).
+
+    motion: a commanded motion (toolpath.py's Motion): at every t_k before the exchange,
+    motion.at(t) gives (tool offset, its rate, f_z, feed direction), set as PkmFlex
+    tool.r_cmd with its input derivatives (the velocity feed-forward) and MillingForce
+    f_z and feed_direction (overriding `feed`).
+    replay_from: a step index k; the FMU states of both slaves are taken at t_k, the run
+    goes on to the end, the states are restored and t_k..t_N run again; the replayed
+    deviation and force are in extra["replay"] (the FMU state round trip).
+    record: names of further PkmFlex outputs, read at every t_k into extra["record"]."""
     if order not in ORDERS:
         raise ValueError(f"order '{order}' is not one of {ORDERS}")
     if derivatives not in DERIVATIVES:
@@ -238,6 +250,10 @@ def run_cell(depth=1e-4, speed=None, stop=0.02, step=1e-5, order="machine-first"
         _, put_dr, put_dr_der, _ = mf.reals(DR)
         get_force, _, _, get_force_der = mf.reals(FORCE)
         _, put_ap, _, _ = mf.reals(["a_p"])
+        if motion is not None:
+            _, put_cmd, put_cmd_der, _ = pkm.reals(R_CMD)
+            _, put_cut, _, _ = mf.reals(["f_z", "feed_direction"])
+        get_recorded = pkm.reals(list(record))[0] if record else None
         fixed = {}
         if speed is not None:
             fixed["n"] = float(speed)
@@ -256,51 +272,80 @@ def run_cell(depth=1e-4, speed=None, stop=0.02, step=1e-5, order="machine-first"
             s.fmu.exitInitializationMode()
 
         n = len(ts)
-        deviation = np.empty((n, 3))
-        forces = np.empty((n, 3))
-        a_p = np.empty(n)
         first = derivatives in ("force", "both")
         dr_rate = derivatives == "both"
         zero = [0.0, 0.0, 0.0]
         pkm_step, mf_step = pkm.fmu.fmi2DoStep, mf.fmu.fmi2DoStep
         cp, cm = pkm.fmu.component, mf.fmu.component
+
+        def run(k0, states=None):
+            """Steps from t_k0 to the end; the values at t_k0..t_N, and the FMU states
+            at t_{replay_from} if asked for."""
+            deviation = np.empty((n - k0, 3))
+            forces = np.empty((n - k0, 3))
+            a_p = np.empty(n - k0)
+            recorded = np.empty((n - k0, len(record)))
+            for k in range(k0, n):
+                t = ts[k]
+                if states is not None and k == replay_from:
+                    states.extend([pkm.fmu.getFMUstate(), mf.fmu.getFMUstate()])
+                a = profile(t)
+                if motion is not None:
+                    r, v, f_z, psi = motion.at(t)
+                    put_cmd(r)
+                    put_cmd_der(v)
+                    put_cut([f_z, psi])
+                if order == "jacobi":
+                    # Every output as the last step left it, then every input.
+                    dev, force = get_dev(), get_force()
+                    dforce = get_force_der() if first else zero
+                    v = get_v() if dr_rate else None
+                    put_ap([a])
+                    put_dr(dev)
+                    if dr_rate:
+                        put_dr_der(v)
+                else:
+                    put_ap([a])
+                    dev = get_dev()
+                    put_dr(dev)
+                    if dr_rate:
+                        put_dr_der(get_v())
+                    force = get_force()
+                    dforce = get_force_der() if first else zero
+                put_force(force)
+                if first:
+                    put_force_der(dforce)
+                deviation[k - k0] = dev
+                forces[k - k0] = force
+                a_p[k - k0] = a
+                if get_recorded is not None:
+                    recorded[k - k0] = get_recorded()
+                if k == n - 1:
+                    break
+                h = ts[k + 1] - t
+                pkm_step(cp, t, h, 1)
+                mf_step(cm, t, h, 1)
+            return deviation, forces, a_p, recorded
+
+        states = []
         start = time.perf_counter()
-        for k in range(n):
-            t = ts[k]
-            a = profile(t)
-            if order == "jacobi":
-                # Every output as the last step left it, then every input.
-                dev, force = get_dev(), get_force()
-                dforce = get_force_der() if first else zero
-                v = get_v() if dr_rate else None
-                put_ap([a])
-                put_dr(dev)
-                if dr_rate:
-                    put_dr_der(v)
-            else:
-                put_ap([a])
-                dev = get_dev()
-                put_dr(dev)
-                if dr_rate:
-                    put_dr_der(get_v())
-                force = get_force()
-                dforce = get_force_der() if first else zero
-            put_force(force)
-            if first:
-                put_force_der(dforce)
-            deviation[k] = dev
-            forces[k] = force
-            a_p[k] = a
-            if k == n - 1:
-                break
-            h = ts[k + 1] - t
-            pkm_step(cp, t, h, 1)
-            mf_step(cm, t, h, 1)
+        deviation, forces, a_p, recorded = run(0, states)
         wall = time.perf_counter() - start
-        return CellResult(ts, deviation, forces, a_p, wall,
-                          master=f"fmpy ({order}, derivatives {derivatives})")
+        result = CellResult(ts, deviation, forces, a_p, wall,
+                            master=f"fmpy ({order}, derivatives {derivatives})")
+        if record:
+            result.extra["record"] = recorded
+        if replay_from is not None:
+            pkm.fmu.setFMUstate(states[0])
+            mf.fmu.setFMUstate(states[1])
+            result.extra["replay"] = run(replay_from)[:2]
+            pkm.fmu.freeFMUstate(states[0])
+            mf.fmu.freeFMUstate(states[1])
+        return result
     except Exception as e:
-        msgs = pkm.errors() + (mf.errors() if mf else [])
+        # fmpy raises on a refused step; the reason is in the messages (a discarded step
+        # logs with fmi2Discard, an error with fmi2Error).
+        msgs = pkm.errors(discard=True) + (mf.errors(discard=True) if mf else [])
         if msgs:
             raise RuntimeError(f"{e}; FMU messages: {' | '.join(msgs[-5:])}") from e
         raise

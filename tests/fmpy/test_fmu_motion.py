@@ -97,3 +97,46 @@ def test_a_setpoint_outside_the_workspace_is_an_error_not_a_crash():
                    if c == "logStatusError"), drv.messages
     finally:
         drv.free()
+
+
+@pytest.mark.parametrize("name, value, words", [
+    ("tool.r_cmd[3]", 0.14, "slider 1 would be at d = 0.30"),       # 0.164 + 0.14 > 0.3
+    ("q_cmd.d[2]", 0.2, "q_cmd.d[2] = 2.000000e-1 m leaves the workspace: slider 2"),
+    ("q_cmd.d[3]", -0.17, "slider 3 would be at d = -0.007"),        # below the base
+])
+def test_a_setpoint_beyond_the_slider_travel_is_discarded_with_the_command_named(
+        name, value, words):
+    from fmpy.fmi1 import FMICallException
+    drv = Driver().init()
+    try:
+        before = drv.get(TOOL_R)
+        drv.fmu.setReal([drv.vr[name]], [value])
+        with pytest.raises(FMICallException):
+            drv.fmu.doStep(0.0, 1e-4)
+        text = " ".join(m for s, c, m in drv.messages if c == "logStatusError")
+        assert words in text and "slider.d_max" in text and "tool.r_cmd = (" in text, text
+        drv.fmu.setReal([drv.vr[name]], [0.0])   # the state stays (outputs need a
+        assert drv.get(TOOL_R) == before           # command inside the workspace)
+    finally:
+        drv.free()
+    if name != "tool.r_cmd[3]":
+        return
+    # with the travel raised to 0.35 m the same command is a move
+    drv = Driver().init({"slider.d_max": 0.35})
+    try:
+        z0 = drv.get(R_COMMAND)[2]
+        drv.fmu.setReal([drv.vr[name]], [value])
+        drv.fmu.doStep(0.0, 1e-4)
+        assert drv.get(R_COMMAND)[2] - z0 == pytest.approx(value, abs=1e-12)
+    finally:
+        drv.free()
+
+
+def test_a_slider_travel_below_the_initial_pose_is_a_parameter_error():
+    from fmpy.fmi1 import FMICallException
+    drv = Driver()
+    with pytest.raises(FMICallException):
+        drv.init({"slider.d_max": 0.1})
+    text = " ".join(m for _, _, m in drv.messages)
+    assert "slider.d_max" in text and "0.1" in text and "q0.d" in text, text
+    drv.free()

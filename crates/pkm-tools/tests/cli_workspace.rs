@@ -139,6 +139,58 @@ fn the_pose_is_the_inverse_kinematics_and_the_stiffness_a_static_solve() {
 }
 
 #[test]
+fn the_points_of_a_wide_grid_are_evaluated_or_near_a_singularity() {
+    // ±20 mm: the points where the machine cannot be built are those near a singularity
+    // of the rigid mechanism (pivot ratio of its constraint Jacobian below 2e-3, against
+    // 3.3e-2 at q0; the static deflection under gravity diverges there); every other point
+    // has values, its tooltip at the commanded one plus the static deflection under
+    // gravity (≤ 10 µm within ±10 mm; it grows toward the singular poses, to 1.3 mm).
+    let w = json(&[
+        "workspace-map",
+        "--json",
+        "--no-lobes",
+        "--x",
+        "-0.02:0.02:9",
+        "--y",
+        "-0.02:0.02:9",
+        "--points",
+        "20",
+        "--threads",
+        "2",
+    ]);
+    let pts = w["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 81);
+    let o = f64s(&w["origin_tool_r"]);
+    let (mut worst, mut near, mut failed, mut ratios) = (0.0f64, 0.0f64, 0, Vec::new());
+    for p in pts {
+        if p["status"] == "failed" {
+            failed += 1;
+            let reason = p["reason"].as_str().unwrap();
+            let tail = reason.split("pivot ratio ").nth(1).expect(reason);
+            let here: f64 = tail.split(' ').next().unwrap().parse().unwrap();
+            let at_q0: f64 = tail.split(", ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+            assert!(here < 2e-3 && at_q0 > 3e-2, "{reason}");
+            ratios.push(here);
+            continue;
+        }
+        assert_eq!(p["status"], "ok", "{p}");
+        let (t, off) = (f64s(&p["tool_r"]), f64s(&p["offset"]));
+        let miss = (0..3).map(|k| (t[k] - o[k] - off[k]).abs()).fold(0.0, f64::max);
+        worst = worst.max(miss);
+        if off.iter().all(|x| x.abs() <= 0.01 + 1e-12) {
+            near = near.max(miss);
+        }
+        assert!(f64s(&p["stiffness_n_per_m"]).iter().all(|k| *k > 0.0), "{p}");
+    }
+    println!(
+        "81 points: {failed} failed (pivot ratios {ratios:?}), the others within {worst:.3e} m \
+         of the commanded tooltip ({near:.3e} m within ±10 mm)"
+    );
+    assert!(failed <= 6, "{failed}");
+    assert!(near < 1e-5 && worst < 2e-3, "{near} {worst}");
+}
+
+#[test]
 fn unreachable_points_are_marked_and_bad_grids_named() {
     let w = json(&[
         "workspace-map",

@@ -103,11 +103,13 @@ pub struct Reference {
     pub grid: f64,
     /// τ_g at the current anchor.
     pub gravity: GravityCompensation,
+    /// Top of the slider travel (m) (`slider.d_max`); the bottom is the base, d = 0.
+    pub slider_max: f64,
 }
 
 impl Reference {
     /// At q0 (anchor q0).
-    pub fn new(model: &MachineModel, grid: f64) -> Result<Self> {
+    pub fn new(model: &MachineModel, grid: f64, slider_max: f64) -> Result<Self> {
         if !(grid.is_finite() && grid > 0.0) {
             return Err(Error::parameter(
                 "servo.gravity_grid",
@@ -115,14 +117,27 @@ impl Reference {
                 "must be finite and > 0",
             ));
         }
+        let q0 = model.params.q0;
+        if !(slider_max.is_finite() && (3..ACTUATED).all(|k| q0[k] <= slider_max)) {
+            return Err(Error::parameter(
+                "slider.d_max",
+                slider_max,
+                &format!(
+                    "must be finite and at least the initial slider heights q0.d = ({}, {}, {}) m",
+                    q0[3], q0[4], q0[5]
+                ),
+            ));
+        }
         Ok(Reference {
             pose: PoseCommand::new(model)?,
             grid,
             gravity: GravityCompensation::at_q0(model),
+            slider_max,
         })
     }
 
-    /// q_ref − q0 and q̇_ref of a command and its rate (the IK checks the workspace).
+    /// q_ref − q0 and q̇_ref of a command and its rate (the IK checks the workspace, this
+    /// the slider travel 0 ≤ d_i ≤ `slider.d_max` of the sum; errors name the commands).
     pub fn joints(
         &self,
         model: &MachineModel,
@@ -135,6 +150,24 @@ impl Reference {
         for k in 0..ACTUATED {
             dq[k] = c.joints[k] + dq_tool[k];
             qd[k] = rate.joints[k] + qd_tool[k];
+        }
+        let q0 = model.params.q0;
+        for i in 0..3 {
+            let d = q0[3 + i] + dq[3 + i];
+            if !(0.0..=self.slider_max).contains(&d) {
+                return Err(Error::Kinematics(format!(
+                    "tool.r_cmd = ({:.6e}, {:.6e}, {:.6e}) m with q_cmd.d[{}] = {:.6e} m leaves \
+                     the workspace: slider {} would be at d = {d:.6} m, outside its travel \
+                     0..{} m (slider.d_max)",
+                    c.tool[0],
+                    c.tool[1],
+                    c.tool[2],
+                    i + 1,
+                    c.joints[3 + i],
+                    i + 1,
+                    self.slider_max
+                )));
+            }
         }
         Ok((dq, qd))
     }

@@ -26,6 +26,9 @@ pub const TIME_TOLERANCE: f64 = 1e-9;
 /// Default anchor spacing of the gravity compensation (m, rad): README "The machine that
 /// moves" gives the error of τ_g(q_ref) it leaves.
 pub const DEFAULT_GRAVITY_GRID: f64 = 1e-3;
+/// Default slider travel: d ∈ [0, 0.3] m (`slider.d_max`) **[choice: Table 1 gives no
+/// column height; 0.3 m leaves 0.136 m above q0's 0.164 m]**.
+pub const DEFAULT_SLIDER_MAX: f64 = 0.3;
 
 /// Integration method (`solver.method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -54,6 +57,9 @@ pub struct SolverOptions {
     /// Anchor spacing of the servo's gravity compensation τ_g(q_ref) per actuated
     /// coordinate (m or rad) (`servo.gravity_grid`, `dynamics::servo`).
     pub gravity_grid: f64,
+    /// Top of the slider travel (m): a setpoint with d_i above it (or below 0) leaves the
+    /// workspace (`slider.d_max`).
+    pub slider_max: f64,
 }
 
 impl Default for SolverOptions {
@@ -65,6 +71,7 @@ impl Default for SolverOptions {
             max_step: 1e-3,
             linearized: LinearizedOptions::default(),
             gravity_grid: DEFAULT_GRAVITY_GRID,
+            slider_max: DEFAULT_SLIDER_MAX,
         }
     }
 }
@@ -238,7 +245,7 @@ impl Simulator {
         let mut y = vec![0.0; 2 * n];
         y[ACTUATED..n].copy_from_slice(&qf);
         let integrator = Radau5::new(2 * n, options.radau())?;
-        let reference = Reference::new(&model, options.gravity_grid)?;
+        let reference = Reference::new(&model, options.gravity_grid, options.slider_max)?;
         Ok(Simulator {
             reference,
             command: CommandSignal {

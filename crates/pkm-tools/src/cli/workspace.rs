@@ -15,6 +15,7 @@ use milling::stability::{ToolPointStructure, rpm_grid};
 use pkm_core::dynamics::frf::{ResidualCorrection, ToolPointSystem};
 use pkm_core::dynamics::modal::{ActuatorCondition, linearize};
 use pkm_core::dynamics::{MachineModel, MachineParameters, PoseCommand};
+use pkm_core::simulation::simulator::DEFAULT_SLIDER_MAX;
 use pkm_core::error::{Error, Result};
 use plotters::prelude::*;
 use serde_json::{Value, json};
@@ -226,12 +227,41 @@ pub fn evaluate_point(
     for (q, d) in p.q0.iter_mut().zip(dq) {
         *q += d;
     }
+    if let Some(i) = (0..3).find(|&i| p.q0[3 + i] > DEFAULT_SLIDER_MAX) {
+        return PointResult::marked(
+            offset,
+            PointStatus::Unreachable(format!(
+                "slider {} would be at d = {:.6} m, above its travel (slider.d_max = {} m)",
+                i + 1,
+                p.q0[3 + i],
+                DEFAULT_SLIDER_MAX
+            )),
+        );
+    }
+    let q = p.q0;
     match evaluate_pose(settings, p, offset) {
         Ok(r) => r,
-        // The rigid pose exists; a failure of the machine model there (e.g. the forward
-        // kinematics of the flexible mechanism not converging from its start) is marked
-        // as such, not as unreachable.
-        Err(e) => PointResult::marked(offset, PointStatus::Failed(e.to_string())),
+        // The rigid pose exists; a failure of the machine model there is marked as such,
+        // not as unreachable, with the conditioning of the rigid mechanism there (the
+        // failures seen are poses near a singularity, where the links' static deflection
+        // under gravity grows and its iteration diverges, or the equilibrium is unstable).
+        Err(e) => {
+            let ratio = |q: &[f64; 6]| {
+                base.rigid
+                    .forward_from_guess(q)
+                    .and_then(|dep| base.rigid.factor_dependent(q, &dep))
+                    .map_or(f64::NAN, |lu| lu.pivot_ratio())
+            };
+            PointResult::marked(
+                offset,
+                PointStatus::Failed(format!(
+                    "{e} (the rigid mechanism's constraint Jacobian has the pivot ratio \
+                     {:.1e} here, {:.1e} at q0)",
+                    ratio(&q),
+                    ratio(&base.params.q0)
+                )),
+            )
+        }
     }
 }
 
