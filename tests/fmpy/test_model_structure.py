@@ -2,8 +2,8 @@
 MILLING.md): probed through the C API by changing one input at a communication point and
 reading every output without stepping. PkmFlex: tool.a depends directly on the forces
 and the commands (tool.r_cmd, q_cmd), tool.deviation and tool.r_command on the commands,
-nothing else on any input; MillingForce: F_tool, h_max and teeth_in_cut on dr[1], dr[2], a_p and f_z, the
-power also on n.
+nothing else on any input; MillingForce: F_tool, h_max and teeth_in_cut on dr[1], dr[2], a_p, f_z
+and feed_direction, the power also on n.
 
 A change counts as a dependence above 100 times round-off (1e-10 of the output plus
 1e-13 in its unit): PkmFlex recomputes its
@@ -84,7 +84,8 @@ def test_milling_force_outputs_depend_directly_only_as_declared():
     md = read_model_description(str(MILLING))
     drv = Driver(fmu=MILLING, name="structure").init({"up_milling": True, "immersion": 0.5})
     try:
-        drv.set_named({"a_p": 0.2e-3, "dr[1]": 1e-7})
+        # feed_direction away from 0, so that its probe step turns dr by 5e-4 rad
+        drv.set_named({"a_p": 0.2e-3, "dr[1]": 1e-7, "feed_direction": 0.5})
         for k in range(31):  # into the cut, teeth engaged
             drv.fmu.doStep(k * 1e-5, 1e-5)
         got, want = probed(drv, md), declared(md)
@@ -95,6 +96,6 @@ def test_milling_force_outputs_depend_directly_only_as_declared():
             assert got[o] <= want[o], (o, got[o], want[o])
             if o != "teeth_in_cut":
                 assert got[o] == want[o], (o, got[o], want[o])
-        assert want["power"] == {"dr[1]", "dr[2]", "a_p", "f_z", "n"}
+        assert want["power"] == {"dr[1]", "dr[2]", "a_p", "f_z", "n", "feed_direction"}
     finally:
         drv.free()

@@ -545,7 +545,9 @@ impl CoSimModel for MillingForce {
             return Err(format!("corrupt FMU state: start time {start}"));
         }
         if !(feed_direction.is_finite() && feed_direction.abs() <= std::f64::consts::TAU) {
-            return Err(format!("corrupt FMU state: feed_direction {feed_direction}"));
+            return Err(format!(
+                "corrupt FMU state: feed_direction {feed_direction}"
+            ));
         }
         inputs
             .validate()
@@ -676,8 +678,10 @@ mod tests {
         let mut forces = Vec::new();
         for k in 0..steps {
             let t = k as f64 * 1e-5;
-            m.set(v("dr[1]"), Value::Real(2e-7 * (900.0 * t).sin())).unwrap();
-            m.set(v("dr[2]"), Value::Real(-1e-7 * (1300.0 * t).cos())).unwrap();
+            m.set(v("dr[1]"), Value::Real(2e-7 * (900.0 * t).sin()))
+                .unwrap();
+            m.set(v("dr[2]"), Value::Real(-1e-7 * (1300.0 * t).cos()))
+                .unwrap();
             let f = m.outputs().unwrap().force;
             forces.push(f);
             m.do_step(t, 1e-5).unwrap();
@@ -689,7 +693,10 @@ mod tests {
     fn a_constant_feed_direction_is_the_cut_at_feed_angle_plus_it() {
         let (_, by_input) = cut(&[("feed_angle", 0.2), ("feed_direction", 0.5)], 300);
         let (_, by_parameter) = cut(&[("feed_angle", 0.7)], 300);
-        let peak = by_parameter.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
+        let peak = by_parameter
+            .iter()
+            .flatten()
+            .fold(0.0f64, |a, x| a.max(x.abs()));
         assert!(peak > 0.1, "the cut makes a force: {peak}");
         for (a, b) in by_input.iter().zip(&by_parameter) {
             for i in 0..3 {
@@ -698,7 +705,10 @@ mod tests {
         }
         // and it is not the cut along x
         let (_, along_x) = cut(&[], 300);
-        let d = along_x.iter().zip(&by_parameter).map(|(a, b)| (a[0] - b[0]).abs());
+        let d = along_x
+            .iter()
+            .zip(&by_parameter)
+            .map(|(a, b)| (a[0] - b[0]).abs());
         assert!(d.fold(0.0, f64::max) > 0.1 * peak);
     }
 
@@ -726,4 +736,3 @@ mod tests {
         );
     }
 }
-

@@ -168,19 +168,32 @@ fn the_points_of_a_wide_grid_are_evaluated_or_near_a_singularity() {
             let reason = p["reason"].as_str().unwrap();
             let tail = reason.split("pivot ratio ").nth(1).expect(reason);
             let here: f64 = tail.split(' ').next().unwrap().parse().unwrap();
-            let at_q0: f64 = tail.split(", ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+            let at_q0: f64 = tail
+                .split(", ")
+                .nth(1)
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
             assert!(here < 2e-3 && at_q0 > 3e-2, "{reason}");
             ratios.push(here);
             continue;
         }
         assert_eq!(p["status"], "ok", "{p}");
         let (t, off) = (f64s(&p["tool_r"]), f64s(&p["offset"]));
-        let miss = (0..3).map(|k| (t[k] - o[k] - off[k]).abs()).fold(0.0, f64::max);
+        let miss = (0..3)
+            .map(|k| (t[k] - o[k] - off[k]).abs())
+            .fold(0.0, f64::max);
         worst = worst.max(miss);
         if off.iter().all(|x| x.abs() <= 0.01 + 1e-12) {
             near = near.max(miss);
         }
-        assert!(f64s(&p["stiffness_n_per_m"]).iter().all(|k| *k > 0.0), "{p}");
+        assert!(
+            f64s(&p["stiffness_n_per_m"]).iter().all(|k| *k > 0.0),
+            "{p}"
+        );
     }
     println!(
         "81 points: {failed} failed (pivot ratios {ratios:?}), the others within {worst:.3e} m \
