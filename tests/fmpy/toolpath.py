@@ -176,7 +176,7 @@ class Motion:
         for k in range(1, len(segments)):
             _, t_end = segments[k - 1].point(segments[k - 1].length)
             _, t_start = segments[k].point(0.0)
-            angle = math.degrees(math.acos(min(1.0, float(np.dot(t_end, t_start)))))
+            angle = math.degrees(math.acos(min(1.0, max(-1.0, float(np.dot(t_end, t_start))))))
             if angle <= CORNER_DEG and segments[k].feed == segments[k - 1].feed:
                 current.append(k)
             else:

@@ -142,7 +142,7 @@ fn the_pose_is_the_inverse_kinematics_and_the_stiffness_a_static_solve() {
 fn the_points_of_a_wide_grid_are_evaluated_or_near_a_singularity() {
     // ±20 mm: the points where the machine cannot be built are those near a singularity
     // of the rigid mechanism (pivot ratio of its constraint Jacobian below 2e-3, against
-    // 3.3e-2 at q0; the static deflection under gravity diverges there); every other point
+    // 3.1e-2 at q0; the static deflection under gravity diverges there); every other point
     // has values, its tooltip at the commanded one plus the static deflection under
     // gravity (≤ 10 µm within ±10 mm; it grows toward the singular poses, to 1.3 mm).
     let w = json(&[
