@@ -122,7 +122,7 @@ impl Reference {
             return Err(Error::parameter(
                 "slider.d_max",
                 slider_max,
-                &format!(
+                format!(
                     "must be finite and at least the initial slider heights q0.d = ({}, {}, {}) m",
                     q0[3], q0[4], q0[5]
                 ),
