@@ -151,6 +151,15 @@ Integer codes too, listed in their descriptions (Integer, not Enumeration, so th
 set them).</li>\
 <li><code>link.f_in[k]</code>, <code>link.f_out[k]</code>: single-link natural frequencies of the \
 selected shape sets with the tip load; entries beyond <code>modes</code> are 0.</li>\
+<li>Motion: <code>tool.r_cmd[1..3]</code> (offset of the tool from its initial position; inverse \
+kinematics inside) and <code>q_cmd.*</code> (joint offsets from q0) are the servo's setpoints, their \
+input derivatives the velocity feed-forward. Tracking error to expect: e &asymp; A&middot;a for a \
+commanded tool acceleration a, A &asymp; &minus;1/&omega;&sup2; with &omega; &asymp; 2&pi;&middot;36 Hz \
+(&minus;1.9e-5 s&sup2; at q0: 1 &micro;m at 0.05 m/s&sup2;), about 0 at constant velocity, \
+A&middot;v&sup2;/R toward the centre on an arc. A setpoint outside the workspace (inverse kinematics \
+out of reach, a singular pose, a passive angle outside 5&ndash;90&deg;, a slider outside \
+0..<code>slider.d_max</code>) makes <code>fmi2DoStep</code> return fmi2Discard with a message naming \
+the command.</li>\
 <li>DefaultExperiment: start {} s, stop {} s, step {} s, tolerance {}.</li></ul>\n",
         e.start, e.stop, e.step, e.tolerance
     )
@@ -192,6 +201,8 @@ ramp <code>a_p</code> to enter and leave the cut.</li>\
 surface history at the communication points. <code>fmi2SetRealInputDerivatives</code> (order 1) is \
 taken for <code>dr</code>; <code>fmi2GetRealOutputDerivatives</code> (order 1) gives dF_tool/dt, for \
 masters that extrapolate the force over a step.</li>\
+<li><code>feed_direction</code> (rad) turns the feed frame from <code>feed_angle</code>: a master sets it \
+to the direction of the toolpath's tangent (held over a step).</li>\
 <li>The FMU state holds everything that influences the future, the surface history included.</li>\
 <li>DefaultExperiment: start {} s, stop {} s, step {} s.</li></ul>\n",
         e.start, e.stop, e.step
