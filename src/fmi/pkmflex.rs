@@ -801,7 +801,7 @@ fn write_snapshot(s: &Snapshot, w: &mut ByteWriter) {
     let st = &s.state;
     w.f64(st.t);
     w.f64s(&st.y);
-    for x in st.dep.iter().chain(&st.rigid_dep).chain(&s.inputs) {
+    for x in &s.inputs {
         w.f64(*x);
     }
     let m = &s.integrator;
@@ -956,8 +956,6 @@ fn read_linear_state(r: &mut ByteReader) -> Result<LinearState, String> {
 fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
     let t = r.f64("time")?;
     let y = r.f64s("integration variables")?;
-    let dep = r.f64_array::<10>("kinematics warm start")?;
-    let rigid_dep = r.f64_array::<10>("rigid kinematics warm start")?;
     let inputs = r.f64_array::<9>("snapshot inputs")?;
     let dim = r.u32("integrator dimension")? as usize;
     let h = r.f64("h")?;
@@ -990,12 +988,7 @@ fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
         command,
         tracking,
         linearized,
-        state: MachineState {
-            t,
-            y,
-            dep,
-            rigid_dep,
-        },
+        state: MachineState { t, y },
         inputs,
         integrator: RadauMemory {
             dim,

@@ -15,6 +15,7 @@ use crate::link::integrals::{ShapeIntegrals, gram_with_rigid};
 use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
+use crate::mechanism::anchors::PoseAnchors;
 use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_PHI};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
 use crate::mechanism::lu9::Lu9;
@@ -139,6 +140,8 @@ pub struct Workspace {
     u_dot: DVector<f64>,
     /// Forward-kinematics cache: q and solution of the last solve, with its LU.
     fk_q: Vec<f64>,
+    /// Anchors of the forward kinematics (memo).
+    anchors: PoseAnchors,
     fk_dep: Option<(DependentState, Lu9)>,
 }
 
@@ -272,6 +275,7 @@ impl MachineModel {
             chol: DMatrix::zeros(n, n),
             fk_q: vec![f64::NAN; n],
             fk_dep: None,
+            anchors: PoseAnchors::new(self.params.q0),
         }
     }
 
@@ -311,24 +315,38 @@ impl MachineModel {
         tau
     }
 
-    /// Forward kinematics at q with a cache: an unchanged q (bitwise) and warm start
-    /// reuse the last solution and its LU (the finite-difference Jacobian perturbs u
-    /// alone for half its columns).
+    /// Forward kinematics at q (`mechanism::anchors`: a function of q alone, whatever was
+    /// solved before), cached: an unchanged q (bitwise) reuses the last solution and its LU
+    /// (the finite-difference Jacobian perturbs u alone for half its columns). `dep`
+    /// receives the solution; its value on entry is not used.
     fn kinematics(&self, q: &[f64], dep: &mut DependentState, ws: &mut Workspace) -> Result<Lu9> {
         if let Some((d, lu)) = &ws.fk_dep
             && ws.fk_q.as_slice() == q
-            && d == dep
         {
+            *dep = *d;
             return Ok(*lu);
         }
-        let (_, lu) = self.mechanism.forward_factored(q, dep)?;
+        let (d, lu) = ws.anchors.solve(&self.mechanism, q)?;
         ws.fk_q.copy_from_slice(q);
-        ws.fk_dep = Some((*dep, lu));
+        ws.fk_dep = Some((d, lu));
+        *dep = d;
         Ok(lu)
     }
 
-    /// Assembles M_s and Q − h at (q, u) after forward kinematics (`dep` is the warm start
-    /// and is updated). Returns the dependent rates and the convective accelerations γ.
+    /// The dependent coordinates of the flexible mechanism at q: a function of q alone.
+    pub fn pose(&self, q: &[f64], ws: &mut Workspace) -> Result<DependentState> {
+        let mut dep = self.mechanism.initial_guess(q);
+        self.kinematics(q, &mut dep, ws)?;
+        Ok(dep)
+    }
+
+    /// The pose of the rigid mechanism at q_a (for `tool.dr`): a function of q_a alone.
+    pub fn rigid_pose(&self, q: &[f64], ws: &mut Workspace) -> Result<DependentState> {
+        ws.anchors.solve_rigid(&self.mechanism, &self.rigid, q)
+    }
+
+    /// Assembles M_s and Q − h at (q, u) after forward kinematics (`dep` receives the pose
+    /// at q). Returns the dependent rates and the convective accelerations γ.
     /// Allocation-free.
     fn assemble(
         &self,
@@ -514,8 +532,8 @@ impl MachineModel {
         Ok((v_dep, gamma))
     }
 
-    /// Accelerations u̇ = M_s⁻¹ (Q − h) at (q, u) for the loads; `dep` is the forward
-    /// kinematics warm start (updated). Also returns the dependent rates/accelerations;
+    /// Accelerations u̇ = M_s⁻¹ (Q − h) at (q, u) for the loads; `dep` receives the
+    /// forward kinematics at q (a function of q alone; its value on entry is not used). Also returns the dependent rates/accelerations;
     /// M_s and G stay in the workspace for the outputs.
     pub fn accelerations(
         &self,

@@ -240,7 +240,7 @@ impl Mechanism {
             // Damp large steps (far from the solution the Newton step can overshoot).
             let size = delta.amax();
             let scale = (0.2 / size).min(1.0);
-            self.apply_step(dep, &(delta * scale));
+            self.displace(dep, &(delta * scale));
             // Newton converges quadratically: after an update of δ ≤ 1e-9 the remaining
             // error is of order δ²/L ≈ 1e-18.
             if scale == 1.0 && size < FK_ACCEPT_STEP {
@@ -256,7 +256,8 @@ impl Mechanism {
         )))
     }
 
-    fn apply_step(&self, dep: &mut DependentState, delta: &Vec9) {
+    /// Moves the dependent coordinates by δ = (Δφ, ΔP, rotation vector in {O}).
+    pub fn displace(&self, dep: &mut DependentState, delta: &Vec9) {
         for i in 0..CHAINS {
             dep.phi[i] += delta[i];
         }
@@ -518,8 +519,8 @@ mod tests {
             let mut delta = Vec9::zeros();
             delta[k] = h;
             let (mut a, mut b) = (dep, dep);
-            m.apply_step(&mut a, &delta);
-            m.apply_step(&mut b, &(-delta));
+            m.displace(&mut a, &delta);
+            m.displace(&mut b, &(-delta));
             let fd = (m.residual(&q, &a) - m.residual(&q, &b)) / (2.0 * h);
             assert!((fd - hd.column(k)).amax() < 1e-7, "H_dep column {k}");
         }

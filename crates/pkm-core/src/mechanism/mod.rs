@@ -2,6 +2,7 @@
 //! its flexible link, and the closed-loop kinematics (constraints, inverse and forward
 //! kinematics, velocity and acceleration of the dependent coordinates).
 
+pub mod anchors;
 pub mod bodies;
 pub mod chain;
 pub mod geometry;

@@ -15,16 +15,15 @@ use serde::{Deserialize, Serialize};
 const CONFIGURATION_STEP: f64 = 1e-7;
 const SPEED_STEP: f64 = 1e-5;
 
-/// The machine ODE with its warm starts, for the linearized method.
+/// The machine ODE for the linearized method: F and the outputs are functions of
+/// (y, w) alone.
 pub struct MachinePlant<'a> {
     /// Model.
     pub model: &'a MachineModel,
-    /// Workspace.
+    /// Workspace (caches that never change a result).
     pub ws: &'a mut Workspace,
-    /// Flexible forward-kinematics warm start.
-    pub dep: &'a mut DependentState,
-    /// Rigid forward-kinematics warm start.
-    pub rigid: &'a mut DependentState,
+    /// The pose of the last evaluation (an output of the kinematics).
+    dep: DependentState,
     /// With a commanded motion: the servo reference, whose setpoints are the inputs
     /// 9..15 (q_ref − q0) and 15..21 (q̇_ref) after the nine loads; None: nine inputs and
     /// the servo holds q0.
@@ -34,7 +33,21 @@ pub struct MachinePlant<'a> {
 /// Inputs of the plant with a commanded motion: loads, q_ref − q0, q̇_ref.
 pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
 
-impl MachinePlant<'_> {
+impl<'a> MachinePlant<'a> {
+    /// The plant of `model` (with a commanded motion: its servo reference).
+    pub fn new(
+        model: &'a MachineModel,
+        ws: &'a mut Workspace,
+        reference: Option<&'a Reference>,
+    ) -> Self {
+        MachinePlant {
+            dep: model.mechanism.initial_guess(&model.params.q0),
+            model,
+            ws,
+            reference,
+        }
+    }
+
     /// The servo target of the inputs w.
     fn target(&self, w: &[f64]) -> ServoTarget {
         match self.reference {
@@ -90,7 +103,7 @@ impl Plant for MachinePlant<'_> {
             &y[n..],
             &Loads::from_array(w),
             &target,
-            self.dep,
+            &mut self.dep,
             self.ws,
             &mut u_dot,
         )?;
@@ -115,12 +128,12 @@ impl Plant for MachinePlant<'_> {
             u,
             &Loads::from_array(w),
             &target,
-            self.dep,
+            &mut self.dep,
             self.ws,
             &mut u_dot,
         )?;
-        self.model.rigid.forward(&q[..ACTUATED], self.rigid)?;
-        let o = Outputs::compute(self.model, &q, u, self.dep, self.rigid, &motion, self.ws)?;
+        let rigid = self.model.rigid_pose(&q, self.ws)?;
+        let o = Outputs::compute(self.model, &q, u, &self.dep, &rigid, &motion, self.ws)?;
         out.copy_from_slice(&o.to_array()[..KINEMATIC_OUTPUTS]);
         dy[..n].copy_from_slice(u);
         dy[n..].copy_from_slice(&u_dot);

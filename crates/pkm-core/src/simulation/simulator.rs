@@ -1,5 +1,5 @@
 //! A machine instance that advances in time between communication points: the state
-//! (q, u), the forward-kinematics warm starts, the inputs (with first-order input
+//! (q, u), the inputs (with first-order input
 //! derivatives inside a step) and the stiff integrator. `pkm simulate` and the FMU
 //! both drive this, so they compute the same thing.
 //!
@@ -115,66 +115,24 @@ impl InputSignal {
     }
 }
 
-/// Everything that evolves: time, integration variables, warm starts.
+/// Everything that evolves: time and integration variables (the dependent coordinates
+/// are a function of them, `mechanism::anchors`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MachineState {
     /// Time (s).
     pub t: f64,
     /// y = (q_a − q0, q_f, u_a, u_f).
     pub y: Vec<f64>,
-    /// Forward-kinematics warm start of the flexible mechanism: φ, P, quaternion (w,x,y,z).
-    pub dep: [f64; 10],
-    /// Warm start of the rigid mechanism (for `tool.dr`).
-    pub rigid_dep: [f64; 10],
 }
 
-fn pack(d: &DependentState) -> [f64; 10] {
-    let q = d.orientation.quaternion();
-    [
-        d.phi[0],
-        d.phi[1],
-        d.phi[2],
-        d.position.x,
-        d.position.y,
-        d.position.z,
-        q.w,
-        q.i,
-        q.j,
-        q.k,
-    ]
-}
-
-fn unpack(a: &[f64; 10]) -> DependentState {
-    DependentState {
-        phi: [a[0], a[1], a[2]],
-        position: nalgebra::Vector3::new(a[3], a[4], a[5]),
-        orientation: nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            a[6], a[7], a[8], a[9],
-        )),
-    }
-}
-
-/// Runs `f` on the machine as a [`MachinePlant`] with the packed forward-kinematics warm
-/// starts `dep` and `rigid`, which it updates.
+/// Runs `f` on the machine as a [`MachinePlant`].
 fn with_plant<T>(
     model: &MachineModel,
     ws: &mut Workspace,
-    dep: &mut [f64; 10],
-    rigid: &mut [f64; 10],
     reference: Option<&Reference>,
     f: impl FnOnce(&mut MachinePlant<'_>) -> Result<T>,
 ) -> Result<T> {
-    let (mut d, mut r) = (unpack(dep), unpack(rigid));
-    let out = f(&mut MachinePlant {
-        model,
-        ws,
-        dep: &mut d,
-        rigid: &mut r,
-        reference,
-    })?;
-    *dep = pack(&d);
-    *rigid = pack(&r);
-    Ok(out)
+    f(&mut MachinePlant::new(model, ws, reference))
 }
 
 /// (q_ref − q0, q̇_ref) at the start and at the end of a step.
@@ -217,6 +175,8 @@ pub struct LinearState {
 pub struct Simulator {
     model: MachineModel,
     ws: Workspace,
+    /// The pose of the last evaluation (an output of the kinematics, never a start).
+    dep: DependentState,
     integrator: Radau5,
     state: MachineState,
     inputs: InputSignal,
@@ -239,9 +199,9 @@ impl Simulator {
             vec![0.0; n - ACTUATED]
         };
         let q = model.configuration(&qf);
-        let mut dep = model.mechanism.initial_guess(&q);
-        model.mechanism.forward(&q, &mut dep)?;
-        let rigid_dep = model.rigid.forward_from_guess(&q[..ACTUATED])?;
+        let mut ws = model.workspace();
+        let dep = model.pose(&q, &mut ws)?;
+        model.rigid_pose(&q, &mut ws)?;
         let mut y = vec![0.0; 2 * n];
         y[ACTUATED..n].copy_from_slice(&qf);
         let integrator = Radau5::new(2 * n, options.radau())?;
@@ -253,15 +213,11 @@ impl Simulator {
                 ..CommandSignal::default()
             },
             tracking: false,
-            ws: model.workspace(),
+            ws,
+            dep,
             model,
             integrator,
-            state: MachineState {
-                t: t0,
-                y,
-                dep: pack(&dep),
-                rigid_dep: pack(&rigid_dep),
-            },
+            state: MachineState { t: t0, y },
             inputs: InputSignal {
                 t_ref: t0,
                 ..InputSignal::default()
@@ -286,14 +242,9 @@ impl Simulator {
         let w = self.plant_inputs(t)?;
         let y = &self.state.y;
         let reference = self.tracking.then_some(&self.reference);
-        with_plant(
-            &self.model,
-            &mut self.ws,
-            &mut self.state.dep,
-            &mut self.state.rigid_dep,
-            reference,
-            |plant| stepper.linearize(plant, y, &w),
-        )?;
+        with_plant(&self.model, &mut self.ws, reference, |plant| {
+            stepper.linearize(plant, y, &w)
+        })?;
         let energy = self.energy_model(&stepper)?;
         Ok(LinearState {
             energy_of: stepper.stats.linearizations,
@@ -498,18 +449,17 @@ impl Simulator {
             return self.step_linearized(t_comm, h, ends);
         }
         let before = (self.state.clone(), self.integrator.memory());
-        let mut dep = unpack(&self.state.dep);
         let mut ode = if self.tracking {
             MachineOde::tracking(
                 &self.model,
                 &mut self.ws,
-                &mut dep,
+                &mut self.dep,
                 &self.inputs,
                 &self.reference,
                 &self.command,
             )
         } else {
-            MachineOde::new(&self.model, &mut self.ws, &mut dep, &self.inputs)
+            MachineOde::new(&self.model, &mut self.ws, &mut self.dep, &self.inputs)
         };
         let mut t = self.state.t;
         let result = self
@@ -518,7 +468,6 @@ impl Simulator {
         match result {
             Ok(stats) => {
                 self.state.t = t_end;
-                self.state.dep = pack(&dep);
                 // Inputs keep their values; their derivatives applied to this step only.
                 self.inputs.value = self.inputs.at(t_end);
                 self.inputs.derivative = Loads::default();
@@ -579,14 +528,9 @@ impl Simulator {
         }
         let y = &mut self.state.y;
         let reference = self.tracking.then_some(&self.reference);
-        let warning = with_plant(
-            &self.model,
-            &mut self.ws,
-            &mut self.state.dep,
-            &mut self.state.rigid_dep,
-            reference,
-            |plant| lin.stepper.step(plant, y, &w, &wd, h),
-        )?;
+        let warning = with_plant(&self.model, &mut self.ws, reference, |plant| {
+            lin.stepper.step(plant, y, &w, &wd, h)
+        })?;
         if let Some(warning) = warning {
             self.warnings.push(warning.to_string());
         }
@@ -618,10 +562,8 @@ impl Simulator {
                 format!("need {n} each"),
             ));
         }
-        let mut dep = unpack(&self.state.dep);
-        self.model.mechanism.forward(q, &mut dep)?;
-        let mut rigid = unpack(&self.state.rigid_dep);
-        self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
+        self.dep = self.model.pose(q, &mut self.ws)?;
+        self.model.rigid_pose(q, &mut self.ws)?;
         for k in 0..n {
             self.state.y[k] = q[k]
                 - if k < ACTUATED {
@@ -631,8 +573,6 @@ impl Simulator {
                 };
             self.state.y[n + k] = u[k];
         }
-        self.state.dep = pack(&dep);
-        self.state.rigid_dep = pack(&rigid);
         self.integrator.reset();
         if self.linear.is_some() {
             self.linear = Some(self.linearize()?);
@@ -668,7 +608,6 @@ impl Simulator {
             return Ok(Outputs::from_kinematic(&v, ke, pe));
         }
         let n = self.model.dofs();
-        let mut dep = unpack(&self.state.dep);
         let mut u_dot = vec![0.0; n];
         let loads = self.inputs.at(self.state.t);
         let target = self.reference.target(&self.model, &self.command, t)?;
@@ -677,15 +616,12 @@ impl Simulator {
             &u,
             &loads,
             &target,
-            &mut dep,
+            &mut self.dep,
             &mut self.ws,
             &mut u_dot,
         )?;
-        let mut rigid = unpack(&self.state.rigid_dep);
-        self.model.rigid.forward(&q[..ACTUATED], &mut rigid)?;
-        self.state.rigid_dep = pack(&rigid);
-        self.state.dep = pack(&dep);
-        Outputs::compute(&self.model, &q, &u, &dep, &rigid, &motion, &self.ws)
+        let rigid = self.model.rigid_pose(&q, &mut self.ws)?;
+        Outputs::compute(&self.model, &q, &u, &self.dep, &rigid, &motion, &self.ws)
     }
 
     /// A snapshot of everything that influences the future.
