@@ -432,8 +432,8 @@
       <Real unit="s" start="0.001"/>
     </ScalarVariable>
     <!-- 87 -->
-    <ScalarVariable name="solver.method" valueReference="86" description="Internal integration method: 1 = radau (general stiff integrator), 2 = linearized (exact propagator of the linearised dynamics, refreshed as the configuration moves; a residual indicator warns when the motion leaves its range)" causality="parameter" variability="fixed">
-      <Integer start="1" min="1" max="2"/>
+    <ScalarVariable name="solver.method" valueReference="86" description="Internal integration method: 1 = radau (general stiff integrator), 2 = linearized (exact propagator of the linearised dynamics, refreshed as the configuration moves; a residual indicator warns when the motion leaves its range), 3 = auto (linearized while its validity indicator and refresh rate say it is accurate and cheap, radau otherwise; the default)" causality="parameter" variability="fixed">
+      <Integer start="3" min="1" max="3"/>
     </ScalarVariable>
     <!-- 88 -->
     <ScalarVariable name="mass_ratio" valueReference="87" description="Mass ratio r = mass.platform / (3 m_link)" causality="calculatedParameter" variability="fixed">

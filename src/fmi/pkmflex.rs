@@ -26,6 +26,7 @@ use pkm_core::simulation::linearized::{
 use pkm_core::simulation::machine_plant::EnergyModel;
 use pkm_core::simulation::outputs::OUTPUT_VALUES;
 use pkm_core::simulation::reference::{COMMAND_VALUES, Command};
+use pkm_core::simulation::auto::{ActiveMethod, AutoState, SwitchReason};
 use pkm_core::simulation::simulator::LinearState;
 use pkm_core::simulation::{
     MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions,
@@ -127,6 +128,8 @@ pub struct PkmFlex {
     built: Option<Built>,
     /// Warnings of the linearized method from the last step.
     warnings: Vec<String>,
+    /// Switches of `auto` in the last step.
+    events: Vec<String>,
     /// Statistics of the last step (for logAll).
     last_stats: StepStats,
 }
@@ -151,7 +154,7 @@ fn choice_items(var: Var) -> Option<&'static [&'static str]> {
             "pinned_mass",
         ],
         Var::shape_tip_inertia => &["zero", "platform", "explicit"],
-        Var::solver_method => &["radau", "linearized"],
+        Var::solver_method => &["radau", "linearized", "auto"],
         _ => return None,
     })
 }
@@ -230,7 +233,8 @@ impl Config {
             .expect("in XML");
         let method = match choice_item(by, self.method)? {
             "radau" => SolverMethod::Radau,
-            _ => SolverMethod::Linearized,
+            "linearized" => SolverMethod::Linearized,
+            _ => SolverMethod::Auto,
         };
         Ok(SolverOptions {
             method,
@@ -520,6 +524,7 @@ impl CoSimModel for PkmFlex {
             },
             built: None,
             warnings: Vec::new(),
+            events: Vec::new(),
             last_stats: StepStats::default(),
         }
     }
@@ -590,6 +595,7 @@ impl CoSimModel for PkmFlex {
         let method = match o.method {
             SolverMethod::Radau => "1 (radau)",
             SolverMethod::Linearized => "2 (linearized)",
+            SolverMethod::Auto => "3 (auto)",
         };
         Ok(format!(
             "initialized: mass_ratio = {:.6}, modes = {}, shape sets in-plane {}, out-of-plane {} \
@@ -617,6 +623,7 @@ impl CoSimModel for PkmFlex {
         sim.set_command_derivatives(cd).map_err(msg)?;
         let stats: StepStats = sim.step(t, h).map_err(msg)?;
         let warnings = sim.take_warnings();
+        let events = sim.take_events();
         let now = sim.inputs();
         let now_command = sim.command().to_array();
         self.core.inputs[..COMMAND].copy_from_slice(&now.to_array());
@@ -624,6 +631,7 @@ impl CoSimModel for PkmFlex {
         self.core.derivatives = [0.0; INPUTS];
         self.core.outputs = None;
         self.warnings = warnings;
+        self.events = events;
         self.last_stats = stats;
         Ok(())
     }
@@ -638,6 +646,10 @@ impl CoSimModel for PkmFlex {
 
     fn take_warnings(&mut self) -> Vec<String> {
         std::mem::take(&mut self.warnings)
+    }
+
+    fn take_events(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.events)
     }
 
     fn reset(&mut self) {
@@ -841,6 +853,47 @@ fn write_snapshot(s: &Snapshot, w: &mut ByteWriter) {
         w.f64(*x);
     }
     w.bool(s.tracking);
+    w.bool(s.auto.is_some());
+    if let Some(a) = &s.auto {
+        write_auto_state(a, w);
+    }
+}
+
+/// `auto`'s controller: active method, reason, counters and measurements.
+fn write_auto_state(a: &AutoState, w: &mut ByteWriter) {
+    w.bool(a.active == ActiveMethod::Linearized);
+    w.u8(a.reason.code());
+    w.u64(a.switches);
+    for x in [
+        a.refresh_interval,
+        a.last_linearization,
+        a.radau_rate,
+        a.settle_t,
+    ] {
+        w.f64(x);
+    }
+    w.f64s(&a.settle_q);
+}
+
+fn read_auto_state(r: &mut ByteReader) -> Result<AutoState, String> {
+    let active = if r.bool("auto: active method")? {
+        ActiveMethod::Linearized
+    } else {
+        ActiveMethod::Radau
+    };
+    let code = r.u8("auto: reason")?;
+    let reason = SwitchReason::from_code(code)
+        .ok_or_else(|| format!("corrupt FMU state: auto switch reason {code}"))?;
+    Ok(AutoState {
+        active,
+        reason,
+        switches: r.u64("auto: switches")?,
+        refresh_interval: r.f64("auto: refresh interval")?,
+        last_linearization: r.f64("auto: last linearisation")?,
+        radau_rate: r.f64("auto: radau rate")?,
+        settle_t: r.f64("auto: settle time")?,
+        settle_q: r.f64s("auto: settle configuration")?,
+    })
 }
 
 /// The linearized method's state: options, linearisation, propagators, counters and
@@ -984,7 +1037,18 @@ fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
     };
     let command = r.f64_array::<COMMAND_VALUES>("commanded motion")?;
     let tracking = r.bool("tracking")?;
+    let auto = if r.bool("has auto state")? {
+        Some(read_auto_state(r)?)
+    } else {
+        None
+    };
+    if let Some(a) = &auto
+        && (a.active == ActiveMethod::Linearized) != linearized.is_some()
+    {
+        return Err("corrupt FMU state: auto's active method and the linearized state disagree".into());
+    }
     Ok(Snapshot {
+        auto,
         command,
         tracking,
         linearized,

@@ -127,6 +127,11 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
     fn take_warnings(&mut self) -> Vec<String> {
         Vec::new()
     }
+    /// Events of the last step (e.g. a change of the integration method), to be logged
+    /// in logEvents.
+    fn take_events(&mut self) -> Vec<String> {
+        Vec::new()
+    }
     /// Back to the start values.
     fn reset(&mut self);
     /// Copies the state.
@@ -814,6 +819,9 @@ impl<M: CoSimModel> Instance<M> {
                 self.last_successful_time = t + h;
                 if self.enabled(Category::All) {
                     self.log(FMI2_OK, Category::All, &self.model.step_summary(t, h));
+                }
+                for e in self.model.take_events() {
+                    self.log(FMI2_OK, Category::Events, &format!("{F}: {e}"));
                 }
                 for w in self.model.take_warnings() {
                     if let Some(text) = self.warnings.record(&w) {

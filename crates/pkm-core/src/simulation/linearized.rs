@@ -412,6 +412,18 @@ impl LinearizedStepper {
         Ok(&self.propagators[0])
     }
 
+    /// Whether a step from y re-linearises: no linearisation yet, or one of the first
+    /// `cdim` (configuration) coordinates has moved more than `refresh_distance` from y*.
+    pub fn needs_refresh(&self, y: &[f64], cdim: usize) -> bool {
+        match &self.lin {
+            None => true,
+            Some(l) => y[..cdim]
+                .iter()
+                .zip(&l.y[..cdim])
+                .any(|(a, b)| (a - b).abs() > self.options.refresh_distance),
+        }
+    }
+
     /// Advances y by h with inputs w and input derivatives w_dot (held over the step).
     /// Returns a warning when the residual indicator fired during this step.
     pub fn step(
@@ -422,15 +434,7 @@ impl LinearizedStepper {
         w_dot: &[f64],
         h: f64,
     ) -> Result<Option<RangeWarning>> {
-        let cdim = plant.configuration_dim();
-        let needs = match &self.lin {
-            None => true,
-            Some(l) => y[..cdim]
-                .iter()
-                .zip(&l.y[..cdim])
-                .any(|(a, b)| (a - b).abs() > self.options.refresh_distance),
-        };
-        if needs {
+        if self.needs_refresh(y, plant.configuration_dim()) {
             self.linearize(plant, y, w)?;
         }
         let n = y.len();

@@ -1,6 +1,7 @@
 //! Time simulation of the machine: the stepping instance behind `pkm simulate` and the
 //! FMU, its outputs, and the paper's tooltip impulse experiment.
 
+pub mod auto;
 pub mod cases;
 pub mod experiment;
 pub mod linearized;

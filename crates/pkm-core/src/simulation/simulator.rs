@@ -7,7 +7,8 @@
 //! the actuated coordinates from q0 makes the relative tolerance act on the motion,
 //! not on the 0.16 m slider heights.
 
-use super::linearized::{LinearizedOptions, LinearizedStepper};
+use super::auto::{ActiveMethod, AutoState, SwitchReason, linearization_cost};
+use super::linearized::{LinearizedOptions, LinearizedStepper, RangeWarning};
 use super::machine_plant::{EnergyModel, MachinePlant};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
@@ -23,6 +24,10 @@ use serde::{Deserialize, Serialize};
 /// Relative tolerance of the check of `currentCommunicationPoint` against the time.
 pub const TIME_TOLERANCE: f64 = 1e-9;
 
+/// Longest radau segment of `auto` between two questions to its controller (s): a
+/// long communication step can switch back to the linearized method inside.
+pub const AUTO_SEGMENT: f64 = 1e-4;
+
 /// Default anchor spacing of the gravity compensation (m, rad): README "The machine that
 /// moves" gives the error of τ_g(q_ref) it leaves.
 pub const DEFAULT_GRAVITY_GRID: f64 = 1e-3;
@@ -33,11 +38,15 @@ pub const DEFAULT_SLIDER_MAX: f64 = 0.3;
 /// Integration method (`solver.method`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SolverMethod {
-    /// Radau IIA of order 5 with error control: general (the default).
+    /// Radau IIA of order 5 with error control: general (the default of the library and
+    /// `pkm simulate`).
     #[default]
     Radau,
     /// The fast path for vibration about a slowly moving configuration (issue 6).
     Linearized,
+    /// Linearized while it is accurate and cheap, radau otherwise (`simulation::auto`;
+    /// the default of the FMU).
+    Auto,
 }
 
 /// Options of the internal integrator (FMU.md `solver.*`).
@@ -157,6 +166,8 @@ pub struct Snapshot {
     /// Whether a motion has been commanded since the start (the linearized method then
     /// takes the setpoints as inputs).
     pub tracking: bool,
+    /// `solver.method = auto`: the active method, why, and the controller's measurements.
+    pub auto: Option<AutoState>,
 }
 
 /// The linearized method's stepper and the energy model of its linearisation point.
@@ -183,6 +194,8 @@ pub struct Simulator {
     options: SolverOptions,
     linear: Option<LinearState>,
     warnings: Vec<String>,
+    events: Vec<String>,
+    auto: Option<AutoState>,
     reference: Reference,
     command: CommandSignal,
     tracking: bool,
@@ -225,9 +238,11 @@ impl Simulator {
             options,
             linear: None,
             warnings: Vec::new(),
+            events: Vec::new(),
+            auto: (options.method == SolverMethod::Auto).then(|| AutoState::new(t0)),
         })
         .and_then(|mut sim| {
-            if options.method == SolverMethod::Linearized {
+            if options.method != SolverMethod::Radau {
                 options.linearized.validate()?;
                 sim.linear = Some(sim.linearize()?);
             }
@@ -360,6 +375,16 @@ impl Simulator {
         std::mem::take(&mut self.warnings)
     }
 
+    /// Switches of `auto` since the last call (for logEvents).
+    pub fn take_events(&mut self) -> Vec<String> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// `auto`'s controller (None for the other methods).
+    pub fn auto_state(&self) -> Option<&AutoState> {
+        self.auto.as_ref()
+    }
+
     /// Counters of the linearized method (None for radau).
     pub fn linearized_stats(&self) -> Option<super::linearized::LinearizedStats> {
         self.linear.as_ref().map(|l| l.stepper.stats)
@@ -429,12 +454,36 @@ impl Simulator {
             ));
         }
         self.state.t = t_comm;
-        self.inputs.t_ref = t_comm;
-        self.command.value = self.command.at(t_comm);
-        self.command.t_ref = t_comm;
-        // The setpoints at both ends of the step must lie in the workspace.
         let t_end = t_comm + h;
-        let ends = match self.reference_at(t_comm)? {
+        self.inputs.t_ref = t_comm;
+        let ends = self.setpoint_ends(t_end)?;
+        if self.auto.is_some() {
+            return self.step_auto(t_comm, h, ends);
+        }
+        if self.linear.is_some() {
+            return self.step_linearized(t_comm, h, ends);
+        }
+        let before = (self.state.clone(), self.integrator.memory());
+        match self.radau_to(t_end) {
+            Ok(stats) => {
+                self.end_step(t_end);
+                Ok(stats)
+            }
+            Err(e) => {
+                self.state = before.0;
+                self.integrator.restore(&before.1)?;
+                Err(e)
+            }
+        }
+    }
+
+    /// Moves the command reference to the current time and checks that the setpoints at
+    /// both ends of the step to `t_end` lie in the workspace.
+    fn setpoint_ends(&mut self, t_end: f64) -> Result<Option<SetpointEnds>> {
+        let t = self.state.t;
+        self.command.value = self.command.at(t);
+        self.command.t_ref = t;
+        Ok(match self.reference_at(t)? {
             Some(start) => {
                 let end = self.reference.joints(
                     &self.model,
@@ -444,11 +493,11 @@ impl Simulator {
                 Some((start, end))
             }
             None => None,
-        };
-        if self.linear.is_some() {
-            return self.step_linearized(t_comm, h, ends);
-        }
-        let before = (self.state.clone(), self.integrator.memory());
+        })
+    }
+
+    /// Radau from the current time to `t_end` (the state is left where it failed).
+    fn radau_to(&mut self, t_end: f64) -> Result<StepStats> {
         let mut ode = if self.tracking {
             MachineOde::tracking(
                 &self.model,
@@ -462,25 +511,186 @@ impl Simulator {
             MachineOde::new(&self.model, &mut self.ws, &mut self.dep, &self.inputs)
         };
         let mut t = self.state.t;
-        let result = self
+        let stats = self
             .integrator
-            .integrate(&mut ode, &mut t, &mut self.state.y, t_end);
-        match result {
-            Ok(stats) => {
-                self.state.t = t_end;
-                // Inputs keep their values; their derivatives applied to this step only.
-                self.inputs.value = self.inputs.at(t_end);
-                self.inputs.derivative = Loads::default();
-                self.inputs.t_ref = t_end;
-                self.end_command(t_end);
-                Ok(stats)
+            .integrate(&mut ode, &mut t, &mut self.state.y, t_end)?;
+        self.state.t = t_end;
+        Ok(stats)
+    }
+
+    /// After a step to `t_end`: inputs and commands keep their values there; their
+    /// derivatives applied to this step only.
+    fn end_step(&mut self, t_end: f64) {
+        self.state.t = t_end;
+        self.inputs.value = self.inputs.at(t_end);
+        self.inputs.derivative = Loads::default();
+        self.inputs.t_ref = t_end;
+        self.end_command(t_end);
+    }
+
+    /// Right-hand sides of one linearisation of the plant.
+    fn linearization_cost(&self) -> f64 {
+        let m = if self.tracking {
+            super::machine_plant::TRACKING_INPUTS
+        } else {
+            9
+        };
+        linearization_cost(self.state.y.len(), m)
+    }
+
+    /// The configuration coordinates of y.
+    fn configuration(&self) -> &[f64] {
+        &self.state.y[..self.model.dofs()]
+    }
+
+    /// Records a switch of `auto` at the current time and says so in the events.
+    fn switch_to(&mut self, active: ActiveMethod, reason: SwitchReason) {
+        let t = self.state.t;
+        let q = self.configuration().to_vec();
+        let auto = self.auto.as_mut().expect("auto");
+        let why = match reason {
+            SwitchReason::Refresh => format!(
+                "re-linearisations every {:.3e} s cost more than radau ({:.3e} right-hand sides per s)",
+                auto.refresh_interval.min(t - auto.last_linearization),
+                auto.radau_rate
+            ),
+            SwitchReason::Residual => "the validity indicator found the affine model off by more than a percent".into(),
+            SwitchReason::Settled => format!(
+                "the configuration stayed within solver.refresh_distance = {:e} since t = {:.6} s",
+                self.options.linearized.refresh_distance, auto.settle_t
+            ),
+            SwitchReason::Start => "start".into(),
+        };
+        auto.switch(active, reason, t, &q);
+        let name = match active {
+            ActiveMethod::Radau => "radau",
+            ActiveMethod::Linearized => "linearized",
+        };
+        self.events
+            .push(format!("t = {t:.9} s: solver.method = auto switches to {name}: {why}"));
+    }
+
+    /// One step of `auto`: the linearized propagator while it is cheap and accurate,
+    /// radau otherwise, switching inside the step where the controller says so. On
+    /// failure everything is as before the step.
+    fn step_auto(
+        &mut self,
+        t_comm: f64,
+        h: f64,
+        ends: Option<SetpointEnds>,
+    ) -> Result<StepStats> {
+        let before = (
+            self.state.clone(),
+            self.auto.clone(),
+            self.linear.is_some(),
+            self.inputs,
+            self.command,
+            self.events.len(),
+        );
+        // Radau's memory is copied only by a step that is about to use radau.
+        let mut memory = None;
+        let result = self.auto_advance(t_comm + h, ends, &mut memory);
+        if result.is_err() {
+            self.state = before.0;
+            if let Some(m) = memory {
+                self.integrator.restore(&m)?;
             }
-            Err(e) => {
-                self.state = before.0;
-                self.integrator.restore(&before.1)?;
-                Err(e)
+            self.auto = before.1;
+            if !before.2 {
+                self.linear = None;
+            }
+            self.inputs = before.3;
+            self.command = before.4;
+            self.events.truncate(before.5);
+        }
+        result
+    }
+
+    fn auto_advance(
+        &mut self,
+        t_end: f64,
+        ends: Option<SetpointEnds>,
+        memory: &mut Option<RadauMemory>,
+    ) -> Result<StepStats> {
+        let c_lin = self.linearization_cost();
+        let h = t_end - self.state.t;
+        let active = self.auto.as_ref().expect("auto").active;
+        if active == ActiveMethod::Linearized {
+            let refresh_due = self.linear.as_ref().is_none_or(|l| {
+                l.stepper
+                    .needs_refresh(&self.state.y, self.model.dofs())
+            });
+            let auto = self.auto.as_ref().expect("auto");
+            if refresh_due && auto.radau_is_cheaper(self.state.t, h, c_lin) {
+                *memory = Some(self.integrator.memory());
+                self.linear = None;
+                self.integrator.reset();
+                self.switch_to(ActiveMethod::Radau, SwitchReason::Refresh);
+            } else {
+                let count = self.linear.as_ref().map_or(0, |l| l.stepper.stats.linearizations);
+                let t = self.state.t;
+                let warning = self.linear_step(h, ends, false)?;
+                let lin = self.linear.as_ref().expect("linear");
+                if lin.stepper.stats.linearizations != count {
+                    self.auto.as_mut().expect("auto").linearized_at(t);
+                }
+                self.end_step(t_end);
+                if matches!(warning, Some(RangeWarning::Residual { .. })) {
+                    *memory = Some(self.integrator.memory());
+                    self.linear = None;
+                    self.integrator.reset();
+                    self.switch_to(ActiveMethod::Radau, SwitchReason::Residual);
+                }
+                return Ok(StepStats {
+                    steps: 1,
+                    accepted: 1,
+                    ..StepStats::default()
+                });
             }
         }
+        // Radau in segments of at most AUTO_SEGMENT, the controller asked after each.
+        if memory.is_none() {
+            *memory = Some(self.integrator.memory());
+        }
+        let segments = (h / AUTO_SEGMENT).ceil().max(1.0);
+        let t0 = self.state.t;
+        let mut stats = StepStats::default();
+        for k in 1..=segments as usize {
+            let t_seg = if k == segments as usize {
+                t_end
+            } else {
+                t0 + h * k as f64 / segments
+            };
+            let (ta, rhs0) = (self.state.t, self.integrator.stats().rhs_evals);
+            stats.add(&self.radau_to(t_seg)?);
+            let rhs = (self.integrator.stats().rhs_evals - rhs0) as f64;
+            let q = self.configuration().to_vec();
+            let refresh = self.options.linearized.refresh_distance;
+            let settled = self.auto.as_mut().expect("auto").radau_segment(
+                t_seg - ta,
+                rhs,
+                t_seg,
+                &q,
+                refresh,
+                c_lin,
+            );
+            if settled {
+                // The rest of the step with the linearized method, linearised here.
+                self.inputs.value = self.inputs.at(t_seg);
+                self.inputs.t_ref = t_seg;
+                let ends = self.setpoint_ends(t_end)?;
+                self.linear = Some(self.linearize()?);
+                self.switch_to(ActiveMethod::Linearized, SwitchReason::Settled);
+                if t_seg < t_end {
+                    self.linear_step(t_end - t_seg, ends, false)?;
+                    stats.steps += 1;
+                    stats.accepted += 1;
+                }
+                break;
+            }
+        }
+        self.end_step(t_end);
+        Ok(stats)
     }
 
     /// One step of the linearized method. On failure the machine state is unchanged;
@@ -493,15 +703,10 @@ impl Simulator {
         ends: Option<SetpointEnds>,
     ) -> Result<StepStats> {
         let before = self.state.clone();
-        let result = self.linear_step(h, ends);
+        let result = self.linear_step(h, ends, true);
         match result {
-            Ok(()) => {
-                let t_end = t_comm + h;
-                self.state.t = t_end;
-                self.inputs.value = self.inputs.at(t_end);
-                self.inputs.derivative = Loads::default();
-                self.inputs.t_ref = t_end;
-                self.end_command(t_end);
+            Ok(_) => {
+                self.end_step(t_comm + h);
                 Ok(StepStats {
                     steps: 1,
                     accepted: 1,
@@ -515,7 +720,14 @@ impl Simulator {
         }
     }
 
-    fn linear_step(&mut self, h: f64, ends: Option<SetpointEnds>) -> Result<()> {
+    /// The linearized method over h from the current state; `warn`: its indicator's
+    /// warnings go to [`Simulator::take_warnings`] (`auto` acts on them instead).
+    fn linear_step(
+        &mut self,
+        h: f64,
+        ends: Option<SetpointEnds>,
+        warn: bool,
+    ) -> Result<Option<RangeWarning>> {
         let lin = self.linear.as_mut().expect("linearized method");
         let mut w = self.inputs.value.to_array().to_vec();
         let mut wd = self.inputs.derivative.to_array().to_vec();
@@ -531,7 +743,7 @@ impl Simulator {
         let warning = with_plant(&self.model, &mut self.ws, reference, |plant| {
             lin.stepper.step(plant, y, &w, &wd, h)
         })?;
-        if let Some(warning) = warning {
+        if warn && let Some(warning) = &warning {
             self.warnings.push(warning.to_string());
         }
         if lin.energy_of != lin.stepper.stats.linearizations {
@@ -541,7 +753,7 @@ impl Simulator {
             lin.energy = energy;
             lin.energy_of = count;
         }
-        Ok(())
+        Ok(warning)
     }
 
     /// After a step: the command holds its value at the end, its derivatives are zero.
@@ -633,6 +845,7 @@ impl Simulator {
             linearized: self.linear.clone(),
             command: self.command.value.to_array(),
             tracking: self.tracking,
+            auto: self.auto.clone(),
         }
     }
 
@@ -645,7 +858,12 @@ impl Simulator {
                 format!("does not match this instance ({})", self.state.y.len()),
             ));
         }
-        if s.linearized.is_some() != self.linear.is_some() {
+        let other = if self.auto.is_some() {
+            s.auto.is_none()
+        } else {
+            s.auto.is_some() || s.linearized.is_some() != self.linear.is_some()
+        };
+        if other {
             return Err(Error::parameter(
                 "FMU state",
                 "(other solver.method)",
@@ -671,6 +889,7 @@ impl Simulator {
             t_ref: s.state.t,
         };
         self.tracking = s.tracking;
+        self.auto = s.auto.clone();
         Ok(())
     }
 }

@@ -20,6 +20,7 @@ struct Run {
     wall: f64,
     warnings: usize,
     linearizations: u64,
+    switches: u64,
 }
 
 /// Runs to `stop` with communication step h, recording `pick(outputs)` at every point.
@@ -52,6 +53,7 @@ fn drive(
         wall: start.elapsed().as_secs_f64(),
         warnings,
         linearizations: sim.linearized_stats().map_or(0, |s| s.linearizations),
+        switches: sim.auto_state().map_or(0, |a| a.switches),
     })
 }
 
@@ -100,6 +102,17 @@ fn milling(t: f64) -> (Loads, Loads) {
     )
 }
 
+/// 200 N on slider 1 from t = 0: millimetres of motion against the servo.
+fn slider(_t: f64) -> (Loads, Loads) {
+    (
+        Loads {
+            f_d: [200.0, 0.0, 0.0],
+            ..Loads::default()
+        },
+        Loads::default(),
+    )
+}
+
 fn solver(method: SolverMethod) -> SolverOptions {
     SolverOptions {
         method,
@@ -126,19 +139,20 @@ pub fn bench_linearized_cmd(mut args: Args) -> Result<String> {
         ..SolverOptions::default()
     };
     let mut s = String::from(
-        "radau (rtol 1e-6, atol 1e-10) and linearized against Radau at rtol 1e-10, atol 1e-14;\n\
-         error: max |Δ tool.dr| / peak |tool.dr − tool.dr(0)| of the reference; RT: simulated s per wall s\n\n",
+        "radau (rtol 1e-6, atol 1e-10), linearized and auto against Radau at rtol 1e-10, atol 1e-14;\n\
+         error: max |Δ tool.dr| / peak |tool.dr − tool.dr(0)| of the reference (tool.r for the slider force);\n\
+         RT: simulated s per wall s; auto/best: auto's wall time over the faster of radau and linearized\n\n",
     );
-    s += "case                         p  h [s]   radau RT   radau err  linearized RT  lin. err  lin. warnings\n";
+    s += "case                           p  h [s]   radau RT   radau err  linearized RT  lin. err  lin. warnings   auto RT  auto err  switches  auto/best\n";
     let modes: &[usize] = if quick { &[2] } else { &[2, 6] };
     for &p in modes {
         let params = MachineParameters {
             modes: p,
             ..Default::default()
         };
-        let cases: [(&str, &LoadFn, f64, f64); 3] = [
-            ("paper impulse, 0.05 s", &pulse, 1e-4, 0.05),
-            ("paper impulse, 0.05 s", &pulse, 1e-5, 0.05),
+        let cases: [(&str, &LoadFn, f64, f64); 4] = [
+            ("paper impulse", &pulse, 1e-4, 0.05),
+            ("paper impulse", &pulse, 1e-5, 0.05),
             (
                 "milling 400 Hz",
                 &milling,
@@ -149,21 +163,31 @@ pub fn bench_linearized_cmd(mut args: Args) -> Result<String> {
                     milling_stop
                 },
             ),
+            ("slider 200 N", &slider, 1e-4, 0.03),
         ];
         for (name, load, h, stop) in cases {
-            let dr = |o: &Outputs| o.tool_dr;
-            let reference = drive(&params, tight, h, stop, load, dr)?;
-            let radau = drive(&params, solver(SolverMethod::Radau), h, stop, load, dr)?;
-            let lin = drive(&params, solver(SolverMethod::Linearized), h, stop, load, dr)?;
+            let pick: fn(&Outputs) -> [f64; 3] = if name.starts_with("slider") {
+                |o| o.tool_r
+            } else {
+                |o| o.tool_dr
+            };
+            let reference = drive(&params, tight, h, stop, load, pick)?;
+            let radau = drive(&params, solver(SolverMethod::Radau), h, stop, load, pick)?;
+            let lin = drive(&params, solver(SolverMethod::Linearized), h, stop, load, pick)?;
+            let auto = drive(&params, solver(SolverMethod::Auto), h, stop, load, pick)?;
             let _ = writeln!(
                 s,
-                "{:<28} {p}  {h:.0e}  {:>8.3}x  {:>9.2e}  {:>12.1}x  {:>8.2e}  {}",
+                "{:<30} {p}  {h:.0e}  {:>8.3}x  {:>9.2e}  {:>12.1}x  {:>8.2e}  {:>13}  {:>7.2}x  {:>8.2e}  {:>8}  {:>9.2}",
                 format!("{name} ({stop} s)"),
                 stop / radau.wall,
                 relative_error(&radau, &reference),
                 stop / lin.wall,
                 relative_error(&lin, &reference),
-                lin.warnings
+                lin.warnings,
+                stop / auto.wall,
+                relative_error(&auto, &reference),
+                auto.switches,
+                auto.wall / radau.wall.min(lin.wall),
             );
         }
     }
