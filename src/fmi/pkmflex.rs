@@ -1045,7 +1045,9 @@ fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
     if let Some(a) = &auto
         && (a.active == ActiveMethod::Linearized) != linearized.is_some()
     {
-        return Err("corrupt FMU state: auto's active method and the linearized state disagree".into());
+        return Err(
+            "corrupt FMU state: auto's active method and the linearized state disagree".into(),
+        );
     }
     Ok(Snapshot {
         auto,

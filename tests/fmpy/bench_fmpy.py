@@ -1,8 +1,8 @@
 """Real-time factor of PkmFlex.fmu through fmpy.simulate_fmu (best of --repeat runs):
 the DefaultExperiment as fmpy runs it by default (0 to 0.05 s; fmpy widens the output
 interval to 8e-5 s so as to record at most 1000 points) and with the DefaultExperiment's
-step 1e-5 s and 1e-4 s and the paper's impulse on F_tool, for solver.method = radau and
-linearized.
+step 1e-5 s and 1e-4 s and the paper's impulse on F_tool, for solver.method = radau,
+linearized and auto.
 
 usage: python tests/fmpy/bench_fmpy.py [--repeat N]
 """
@@ -37,7 +37,7 @@ def main():
         ("default experiment, fmpy defaults (step 8e-5 s, no input)",
          lambda: fmpy.simulate_fmu(fmu, output=TOOL_DR)),
     ]
-    for method, name in [(1, "radau"), (2, "linearized")]:
+    for method, name in [(1, "radau"), (2, "linearized"), (3, "auto")]:
         for h in (1e-5, 1e-4):
             cases.append((f"{name}: impulse on F_tool, step {h:g} s", impulse(method, h)))
     # A longer run from an FMU extracted once: fmpy's per-step cost, not its set-up.
@@ -51,7 +51,7 @@ def main():
             sig[f"F_tool[{k}]"] = a * s
         return lambda: fmpy.simulate_fmu(unzipped, input=sig, output_interval=h, stop_time=stop,
                                          output=TOOL_DR, start_values={"solver.method": method})
-    for method, name in [(1, "radau"), (2, "linearized")]:
+    for method, name in [(1, "radau"), (2, "linearized"), (3, "auto")]:
         cases.append((f"{name}: 1 s milling-like F_tool (400 Hz), step 1e-4 s, extracted FMU",
                       milling(method)))
     for label, run in cases:

@@ -63,12 +63,14 @@ def test_fmpy_info_lists_the_variables_of_fmu_md():
                                "fixed_mass"],
         "shape.in_plane": ["recommended", "pinned_free", "pinned_pinned", "pinned_fixed",
                            "pinned_mass"],
-        "solver.method": ["radau", "linearized"],
+        "solver.method": ["radau", "linearized", "auto"],
         "shape.tip_inertia": ["zero", "platform", "explicit"],
     }
+    # Defaults: the first item, but auto for the solver method.
+    starts = {"solver.method": "3"}
     for name, items in choices.items():
         v = by[name]
-        assert v.type == "Integer" and v.start == "1", name
+        assert v.type == "Integer" and v.start == starts.get(name, "1"), name
         assert (v.min, v.max) == ("1", str(len(items))), name
         for k, item in enumerate(items, start=1):
             assert f"{k} = {item}" in v.description, (name, item)

@@ -41,7 +41,7 @@ def pulse(t):
     return (1.0, 1.0, 10.0) if on else (0.0, 0.0, 0.0)
 
 
-METHODS = pytest.mark.parametrize("method", [1, 2], ids=["radau", "linearized"])
+METHODS = pytest.mark.parametrize("method", [1, 2, 3], ids=["radau", "linearized", "auto"])
 
 
 @METHODS

@@ -23,7 +23,7 @@ def steps(t1, t2, h=1e-5):
     return [t1 + k * h for k in range(n + 1)]
 
 
-@pytest.mark.parametrize("method", [1, 2], ids=["radau", "linearized"])
+@pytest.mark.parametrize("method", [1, 2, 3], ids=["radau", "linearized", "auto"])
 def test_get_set_state_reproduces_the_run_bit_for_bit(method):
     drv = Driver().init({"solver.method": method})
     t1, t2 = 0.01005, 0.0125  # inside the pulse, then ringing

@@ -18,7 +18,7 @@ PKM = pathlib.Path(os.environ.get("PKMFLEX_PKM", ROOT / "target" / "release" / "
 
 # Classes of calls that hit open defects (see the xfail reasons below); left out of the
 # zero-findings runs until those are fixed.
-KNOWN = ("huge-finite", "radau-replay", "command-replay")
+KNOWN = ("huge-finite",)
 # (FMU, sequences, calls per sequence, seed): ~1 min for both on the 2-core machine.
 CI_RUNS = [("PkmFlex", 2000, 40, 10_000), ("MillingForce", 2000, 40, 20_000)]
 
@@ -81,13 +81,9 @@ def test_a_crashing_call_is_reported_with_its_seed_and_the_run_goes_on():
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open defects: (1) PkmFlex: a finite but huge input (e.g. F_d = 1e300 N, linearized) is "
-    "accepted and fmi2DoStep returns fmi2OK with energy/tool.a outputs NaN or inf; "
-    "(2) PkmFlex with solver.method = radau: reading the outputs at the communication "
-    "points changes the trajectory (relative 1e-9), so a restored state does not replay "
-    "bit for bit; (3) PkmFlex: the first motion command re-linearises the machine with "
-    "the round-off of the forward-kinematics warm start, so a restored run with commands "
-    "differs in the last bits. When fixed, this XPASSes: then drop KNOWN."))
+    "open defect: PkmFlex: a finite but huge input (e.g. F_d = 1e300 N, linearized) is "
+    "accepted and fmi2DoStep returns fmi2OK with energy/tool.a outputs NaN or inf. "
+    "When fixed, this XPASSes: then drop KNOWN."))
 @pytest.mark.parametrize("name", ["PkmFlex"])
 def test_without_the_known_exclusions_nothing_is_found(name):
     rep = Fuzzer(fmu(name), 40, jobs=2).run(400, 30_000)

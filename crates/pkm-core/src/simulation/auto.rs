@@ -163,8 +163,7 @@ impl AutoState {
             self.radau_rate = Self::mean(self.radau_rate, rhs / dt);
         }
         let moved = self.settle_q.len() != q.len()
-            || q
-                .iter()
+            || q.iter()
                 .zip(&self.settle_q)
                 .any(|(a, b)| (a - b).abs() > refresh_distance);
         if moved {

@@ -549,12 +549,19 @@ impl Simulator {
         let q = self.configuration().to_vec();
         let auto = self.auto.as_mut().expect("auto");
         let why = match reason {
+            SwitchReason::Refresh if auto.radau_rate.is_nan() => format!(
+                "re-linearisations every {:.3e} s, fewer than {} steps apart",
+                auto.refresh_interval.min(t - auto.last_linearization),
+                super::linearized::MIN_STEPS_PER_LINEARIZATION
+            ),
             SwitchReason::Refresh => format!(
                 "re-linearisations every {:.3e} s cost more than radau ({:.3e} right-hand sides per s)",
                 auto.refresh_interval.min(t - auto.last_linearization),
                 auto.radau_rate
             ),
-            SwitchReason::Residual => "the validity indicator found the affine model off by more than a percent".into(),
+            SwitchReason::Residual => {
+                "the validity indicator found the affine model off by more than a percent".into()
+            }
             SwitchReason::Settled => format!(
                 "the configuration stayed within solver.refresh_distance = {:e} since t = {:.6} s",
                 self.options.linearized.refresh_distance, auto.settle_t
@@ -566,19 +573,15 @@ impl Simulator {
             ActiveMethod::Radau => "radau",
             ActiveMethod::Linearized => "linearized",
         };
-        self.events
-            .push(format!("t = {t:.9} s: solver.method = auto switches to {name}: {why}"));
+        self.events.push(format!(
+            "t = {t:.9} s: solver.method = auto switches to {name}: {why}"
+        ));
     }
 
     /// One step of `auto`: the linearized propagator while it is cheap and accurate,
     /// radau otherwise, switching inside the step where the controller says so. On
     /// failure everything is as before the step.
-    fn step_auto(
-        &mut self,
-        t_comm: f64,
-        h: f64,
-        ends: Option<SetpointEnds>,
-    ) -> Result<StepStats> {
+    fn step_auto(&mut self, t_comm: f64, h: f64, ends: Option<SetpointEnds>) -> Result<StepStats> {
         let before = (
             self.state.clone(),
             self.auto.clone(),
@@ -616,10 +619,10 @@ impl Simulator {
         let h = t_end - self.state.t;
         let active = self.auto.as_ref().expect("auto").active;
         if active == ActiveMethod::Linearized {
-            let refresh_due = self.linear.as_ref().is_none_or(|l| {
-                l.stepper
-                    .needs_refresh(&self.state.y, self.model.dofs())
-            });
+            let refresh_due = self
+                .linear
+                .as_ref()
+                .is_none_or(|l| l.stepper.needs_refresh(&self.state.y, self.model.dofs()));
             let auto = self.auto.as_ref().expect("auto");
             if refresh_due && auto.radau_is_cheaper(self.state.t, h, c_lin) {
                 *memory = Some(self.integrator.memory());
@@ -627,7 +630,10 @@ impl Simulator {
                 self.integrator.reset();
                 self.switch_to(ActiveMethod::Radau, SwitchReason::Refresh);
             } else {
-                let count = self.linear.as_ref().map_or(0, |l| l.stepper.stats.linearizations);
+                let count = self
+                    .linear
+                    .as_ref()
+                    .map_or(0, |l| l.stepper.stats.linearizations);
                 let t = self.state.t;
                 let warning = self.linear_step(h, ends, false)?;
                 let lin = self.linear.as_ref().expect("linear");

@@ -173,7 +173,14 @@ pub fn bench_linearized_cmd(mut args: Args) -> Result<String> {
             };
             let reference = drive(&params, tight, h, stop, load, pick)?;
             let radau = drive(&params, solver(SolverMethod::Radau), h, stop, load, pick)?;
-            let lin = drive(&params, solver(SolverMethod::Linearized), h, stop, load, pick)?;
+            let lin = drive(
+                &params,
+                solver(SolverMethod::Linearized),
+                h,
+                stop,
+                load,
+                pick,
+            )?;
             let auto = drive(&params, solver(SolverMethod::Auto), h, stop, load, pick)?;
             let _ = writeln!(
                 s,

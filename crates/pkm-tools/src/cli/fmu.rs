@@ -156,7 +156,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     );
     let method_vr = vr("solver.method");
     let impulse = ImpulseExperiment::default();
-    for (method, method_name) in [(1, "radau"), (2, "linearized")] {
+    for (method, method_name) in [(1, "radau"), (2, "linearized"), (3, "auto")] {
         for h in [1e-5, 1e-4] {
             let n = (stop / h).round() as usize;
             let mut best = (f64::INFINITY, f64::INFINITY);
