@@ -20,13 +20,13 @@ use pkm_core::error::Error;
 use pkm_core::integrator::{RadauMemory, StepStats};
 use pkm_core::link::shape::Family;
 use pkm_core::link::shape_set::{MAX_MODES, ShapeSet};
+use pkm_core::simulation::auto::{ActiveMethod, AutoState, SwitchReason};
 use pkm_core::simulation::linearized::{
     Linearization, LinearizedOptions, LinearizedStats, LinearizedStepper, Propagator,
 };
 use pkm_core::simulation::machine_plant::EnergyModel;
 use pkm_core::simulation::outputs::OUTPUT_VALUES;
 use pkm_core::simulation::reference::{COMMAND_VALUES, Command};
-use pkm_core::simulation::auto::{ActiveMethod, AutoState, SwitchReason};
 use pkm_core::simulation::simulator::LinearState;
 use pkm_core::simulation::{
     MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions,

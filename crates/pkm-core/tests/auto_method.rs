@@ -27,14 +27,12 @@ fn tight() -> SolverOptions {
     }
 }
 
+/// A load history: (value, derivative) at t.
+type Load = dyn Fn(f64) -> (Loads, Loads);
+
 /// The tooltip (`tool.r`) at every communication point of steps h to `stop` under
 /// `load(t)` (value, derivative), and the simulator at the end.
-fn run(
-    opts: SolverOptions,
-    h: f64,
-    stop: f64,
-    load: &dyn Fn(f64) -> (Loads, Loads),
-) -> (Vec<[f64; 3]>, Simulator) {
+fn run(opts: SolverOptions, h: f64, stop: f64, load: &Load) -> (Vec<[f64; 3]>, Simulator) {
     let mut sim = Simulator::new(model(), opts, 0.0).unwrap();
     let n = (stop / h).round() as usize;
     let mut out = Vec::with_capacity(n + 1);
@@ -99,7 +97,7 @@ fn slider(_t: f64) -> (Loads, Loads) {
 
 #[test]
 fn auto_agrees_with_tight_radau_on_the_impulse_the_milling_load_and_a_slider_force() {
-    let cases: [(&str, &dyn Fn(f64) -> (Loads, Loads), f64, f64); 3] = [
+    let cases: [(&str, &Load, f64, f64); 3] = [
         ("paper impulse", &pulse, 1e-4, 0.03),
         ("milling 400 Hz", &milling, 1e-4, 0.02),
         ("slider 200 N", &slider, 1e-4, 0.03),
