@@ -20,7 +20,8 @@ def test_default_experiment_runs_and_stays_at_rest():
 
 def test_impulse_through_fmpy_matches_pkm_simulate():
     out = tmpdir()
-    pkm("simulate", "--out", out)  # defaults: impulse (1,1,10) N at 10 ms, 1e-5 to 0.05 s
+    # Defaults: impulse (1,1,10) N at 10 ms, 1e-5 to 0.05 s; the FMU's default method.
+    pkm("simulate", "--method", "auto", "--out", out)
     ref = read_csv(f"{out}/case1.csv")
     r = fmpy.simulate_fmu(str(require_fmu()), input=impulse_signal(), output_interval=1e-5,
                           output=TOOL_DR + TOOL_R)

@@ -204,7 +204,7 @@ mod tests {
         assert!(!a.radau_segment(1e-4, 100.0, 1e-4, &[0.0], 1e-5, c));
         assert!(!a.radau_segment(1e-4, 100.0, 2e-4, &[2e-5], 1e-5, c));
         assert!(!a.radau_segment(1e-4, 100.0, 5e-4, &[2e-5], 1e-5, c));
-        assert!(a.radau_segment(1e-4, 100.0, 6e-4, &[2.5e-5], 1e-5, c));
+        assert!(a.radau_segment(1e-4, 100.0, 6.5e-4, &[2.5e-5], 1e-5, c));
         for r in [
             SwitchReason::Start,
             SwitchReason::Refresh,

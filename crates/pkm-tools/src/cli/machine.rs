@@ -107,11 +107,12 @@ fn solver_options(args: &mut Args) -> Result<SolverOptions> {
         s.method = match m.as_str() {
             "radau" => SolverMethod::Radau,
             "linearized" => SolverMethod::Linearized,
+            "auto" => SolverMethod::Auto,
             other => {
                 return Err(Error::parameter(
                     "--method",
                     format!("'{other}'"),
-                    "expected radau or linearized",
+                    "expected radau, linearized or auto",
                 ));
             }
         };

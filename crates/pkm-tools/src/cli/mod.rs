@@ -76,7 +76,7 @@ commands:
       a_lim .png) with --out. Defaults: the single point 0, plane z = 0, all cores.
   simulate [machine options] [--case 1a|1b|1c|2a|2b|2c]
            [--compare-out-of-plane S] [--compare-in-plane S]
-           [--method radau|linearized] [--refresh-distance D] [--rtol X] [--atol X]
+           [--method radau|linearized|auto] [--refresh-distance D] [--rtol X] [--atol X]
            [--max-step S]
            [--stop S] [--step S] [--pulse-width S]
            --out DIR
