@@ -1108,7 +1108,12 @@ mod tests {
         let c = PkmFlex::start_config();
         let p = c.machine_parameters().unwrap();
         assert_eq!(p, MachineParameters::default());
-        assert_eq!(c.solver_options(None).unwrap(), SolverOptions::default());
+        // The FMU's default method is auto (the library's and pkm simulate's: radau).
+        let auto = SolverOptions {
+            method: SolverMethod::Auto,
+            ..SolverOptions::default()
+        };
+        assert_eq!(c.solver_options(None).unwrap(), auto);
     }
 
     #[test]

@@ -41,7 +41,12 @@ impl<'a> MachinePlant<'a> {
         reference: Option<&'a Reference>,
     ) -> Self {
         MachinePlant {
-            dep: model.mechanism.initial_guess(&model.params.q0),
+            // Overwritten by every evaluation.
+            dep: DependentState {
+                phi: [0.0; 3],
+                position: nalgebra::Vector3::zeros(),
+                orientation: nalgebra::UnitQuaternion::identity(),
+            },
             model,
             ws,
             reference,
