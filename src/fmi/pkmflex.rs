@@ -13,7 +13,7 @@
 //! of the step and the derivatives are zero.
 
 use super::bytes::{ByteReader, ByteWriter};
-use super::instance::{CoSimModel, Value};
+use super::instance::{CoSimModel, Value, check_ramp};
 use super::variables::{Causality, VARIABLES, Var, VarType, Variable};
 use pkm_core::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
 use pkm_core::error::Error;
@@ -175,6 +175,19 @@ fn choice_item(v: &Variable, value: i32) -> Result<&'static str, String> {
                     .join(", ")
             )
         })
+}
+
+/// The position of an input in `Core::inputs`.
+fn input_index(var: Var) -> Option<usize> {
+    Some(match var {
+        Var::F_theta(i) => i,
+        Var::F_d(i) => 3 + i,
+        Var::F_tool(i) => 6 + i,
+        Var::tool_r_cmd(i) => COMMAND + i,
+        Var::q_cmd_theta(i) => COMMAND + 3 + i,
+        Var::q_cmd_d(i) => COMMAND + 6 + i,
+        _ => return None,
+    })
 }
 
 fn command(a: &[f64; INPUTS]) -> Command {
@@ -563,15 +576,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
-        let k = match v.var {
-            Var::F_theta(i) => i,
-            Var::F_d(i) => 3 + i,
-            Var::F_tool(i) => 6 + i,
-            Var::tool_r_cmd(i) => COMMAND + i,
-            Var::q_cmd_theta(i) => COMMAND + 3 + i,
-            Var::q_cmd_d(i) => COMMAND + 6 + i,
-            _ => return Err(format!("{} is not an input", v.name)),
-        };
+        let k = input_index(v.var).ok_or_else(|| format!("{} is not an input", v.name))?;
         self.core.derivatives[k] = value;
         Ok(())
     }
@@ -608,6 +613,14 @@ impl CoSimModel for PkmFlex {
     }
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
+        // The inputs at the end of the step stay inside their min/max (nothing moves else).
+        for v in VARIABLES.iter().filter(|v| v.causality == Causality::Input) {
+            if let Some(k) = input_index(v.var)
+                && self.core.derivatives[k] != 0.0
+            {
+                check_ramp(v, self.core.inputs[k], self.core.derivatives[k], h)?;
+            }
+        }
         let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
         let (c, cd) = (command(&self.core.inputs), command(&self.core.derivatives));
         let sim = self.simulator()?;

@@ -548,6 +548,9 @@ impl<M: CoSimModel> Instance<M> {
         self.require(F, masks::INITIALIZATION)?;
         match self.model.exit_initialization() {
             Ok(msg) => {
+                if let Err(e) = self.finite_outputs() {
+                    return Err(self.fail(F, e));
+                }
                 self.mode = StepComplete;
                 self.last_successful_time = self.start_time;
                 self.log(FMI2_OK, Category::Events, &msg);
@@ -811,6 +814,10 @@ impl<M: CoSimModel> Instance<M> {
         }
         match self.model.do_step(t, h) {
             Ok(()) => {
+                if let Err(e) = self.finite_outputs() {
+                    // The model has moved: not a discard (its state is not at t any more).
+                    return Err(self.fail(F, format!("{e} after the step from {t:e} by {h:e}")));
+                }
                 self.last_successful_time = t + h;
                 if self.enabled(Category::All) {
                     self.log(FMI2_OK, Category::All, &self.model.step_summary(t, h));
@@ -830,6 +837,24 @@ impl<M: CoSimModel> Instance<M> {
                 Err(FMI2_DISCARD)
             }
         }
+    }
+
+    /// The final check of fmi2ExitInitializationMode and fmi2DoStep: every Real output can
+    /// be read and is finite, so that fmi2OK never comes with a NaN or infinite output
+    /// (the model should have refused earlier; this catches what it did not).
+    fn finite_outputs(&mut self) -> Result<(), String> {
+        for v in M::DESCRIPTION.variables {
+            if v.causality != Causality::Output || v.ty != VarType::Real {
+                continue;
+            }
+            match self.model.get(v)? {
+                Value::Real(x) if !x.is_finite() => {
+                    return Err(format!("output {} = {x:e} is not finite", v.name));
+                }
+                _ => {}
+            }
+        }
+        Ok(())
     }
 
     /// A status query that has one answer: `value` for `kind == want`.
@@ -1033,6 +1058,27 @@ fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String
         stop_time,
         model,
     })
+}
+
+/// Checks that an input ramped by its derivative over a step of `h`, `value + derivative·h`,
+/// stays inside the min/max of the model description (for a model to call before it
+/// steps: the end value is what it takes, so it is bounded as a set value is).
+pub fn check_ramp<V>(v: &Variable<V>, value: f64, derivative: f64, h: f64) -> Result<(), String> {
+    let end = value + derivative * h;
+    let outside = !end.is_finite()
+        || v.min.is_some_and(|lo| end < lo)
+        || v.max.is_some_and(|hi| end > hi);
+    if outside {
+        let bound = |b: Option<f64>, inf: &str| b.map_or(inf.to_string(), |b| format!("{b:e}"));
+        return Err(format!(
+            "d{}/dt = {derivative:e} refused: it ramps {} from {value:e} to {end:e} in the step              of {h:e} s, outside [{}, {}] (min, max of modelDescription.xml)",
+            v.name,
+            v.name,
+            bound(v.min, "-inf"),
+            bound(v.max, "inf"),
+        ));
+    }
+    Ok(())
 }
 
 /// Calls the logger with "%s" and `msg` as its argument.

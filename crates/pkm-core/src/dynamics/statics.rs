@@ -38,6 +38,11 @@ pub fn static_deflection_at(model: &MachineModel, q_a: &[f64; ACTUATED]) -> Resu
             let o = model.mechanism.modal_offset(i);
             // f_f = Q_f − K q_f  ⇒  q_f + K⁻¹ f_f = K⁻¹ Q_f.
             let step = chol.solve(&DVector::from_column_slice(&f.as_slice()[o..o + nf]));
+            if step.iter().any(|s| !s.is_finite()) {
+                return Err(Error::Numerical(
+                    "static deflection under gravity: non-finite iterate".into(),
+                ));
+            }
             for (k, s) in step.iter().enumerate() {
                 q[o + k] += s;
                 change = change.max(s.abs());

@@ -12,8 +12,8 @@
 
 use super::{
     MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats,
-    check_integrate_args, eval_rhs, repeated_failure, start_failure, step_too_small,
-    too_many_steps, underflow,
+    check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
+    step_too_small, too_many_steps, underflow,
 };
 use crate::error::{Error, Result};
 
@@ -234,7 +234,7 @@ impl Dop853 {
             if call.steps >= self.opts.max_steps as u64 {
                 return Err(too_many_steps(self.opts.max_steps, t_start, *t, t_end));
             }
-            let h_try = self.h.min(hmax);
+            let h_try = nan_min(self.h, hmax);
             if step_too_small(*t, h_try) {
                 self.reset();
                 return Err(underflow(*t, h_try, &last_failure));
@@ -274,13 +274,13 @@ impl Dop853 {
             failures = 0;
             last_failure = None;
             let quot = (fac11 / SAFE).clamp(FAC_MAX.recip(), FAC_MIN.recip());
-            let mut hnew = (h / quot).min(hmax);
+            let mut hnew = nan_min(h / quot, hmax);
             if last && h < h_try {
                 // Shortened to hit t_end: keep the earlier step size if the error allows.
-                hnew = hnew.max((h * SAFE / fac11).min(h_try));
+                hnew = nan_max(hnew, nan_min(h * SAFE / fac11, h_try));
             }
             if self.reject {
-                hnew = hnew.min(h_try);
+                hnew = nan_min(hnew, h_try);
             }
             self.reject = false;
             self.h = hnew;

@@ -352,6 +352,25 @@ fn too_many_steps(max_steps: usize, t_start: f64, t: f64, t_end: f64) -> Error {
     ))
 }
 
+/// `a.min(b)` that propagates NaN (`f64::min` returns the other operand, which would let
+/// a NaN step-size proposal pass as the limit).
+pub(crate) fn nan_min(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.min(b)
+    }
+}
+
+/// `a.max(b)` that propagates NaN.
+pub(crate) fn nan_max(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
+    }
+}
+
 /// Smallest step size tried before reporting underflow: 10·u·|t|, and at least 1e-150
 /// (so that t = 0 cannot make h shrink to zero).
 fn step_too_small(t: f64, h: f64) -> bool {

@@ -35,8 +35,8 @@
 use super::dense_lu::DenseLu;
 use super::{
     MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
-    check_integrate_args, eval_rhs, repeated_failure, start_failure, step_too_small,
-    too_many_steps, underflow,
+    check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
+    step_too_small, too_many_steps, underflow,
 };
 use crate::error::{Error, Result};
 use nalgebra::Complex;
@@ -321,7 +321,7 @@ impl Radau5 {
             if call.steps >= self.opts.max_steps as u64 {
                 return Err(too_many_steps(self.opts.max_steps, t_start, *t, t_end));
             }
-            let h_try = self.h.min(hmax);
+            let h_try = nan_min(self.h, hmax);
             if step_too_small(*t, h_try) {
                 self.reset();
                 return Err(underflow(*t, h_try, &last_failure));
@@ -352,7 +352,7 @@ impl Radau5 {
                             if self.h_acc > 0.0 {
                                 let facgus =
                                     (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
-                                quot_raw = quot_raw.max(facgus);
+                                quot_raw = nan_max(quot_raw, facgus);
                             }
                             self.h_acc = h;
                             self.err_acc = err.max(1e-2);
@@ -453,7 +453,7 @@ impl Radau5 {
     /// Step size after an accepted step of size `h` (`h_try` before shortening to t_end)
     /// with error `err`, from the controller quotient h/h_new = `quot_raw` (before limiting).
     fn next_step(&mut self, h: f64, h_try: f64, err: f64, quot_raw: f64, last: bool) -> f64 {
-        let mut hnew = (h / quot_raw.clamp(FACR, FACL)).min(self.opts.max_step);
+        let mut hnew = nan_min(h / quot_raw.clamp(FACR, FACL), self.opts.max_step);
         if last && h < h_try {
             // The step was shortened to hit t_end: do not let that shrink the next one, as
             // far as the error estimate supports the step size tried before (an error at
@@ -463,10 +463,10 @@ impl Radau5 {
             } else {
                 h / quot_raw
             };
-            hnew = hnew.max(h_est.min(h_try));
+            hnew = nan_max(hnew, nan_min(h_est, h_try));
         }
         if self.reject {
-            hnew = hnew.min(h_try);
+            hnew = nan_min(hnew, h_try);
         }
         self.reject = false;
         let qt = hnew / h;
@@ -621,7 +621,7 @@ impl Radau5 {
         let n = self.n;
         let (fac1, alphn, betan) = (GAMMA / h, ALPHA / h, BETA / h);
         let nodes = [C1, C2, 1.0];
-        self.faccon = self.faccon.max(UROUND).powf(0.8);
+        self.faccon = nan_max(self.faccon, UROUND).powf(0.8);
         let mut theta = self.opts.jac_recompute_theta;
         let mut dyno_old = 0.0;
         let mut thq_old = 0.0;

@@ -224,6 +224,7 @@ impl Mechanism {
     /// [`Mechanism::forward`], also returning the LU of H_dep from the last iteration
     /// (taken at most an accepted update of 1e-9 away from the solution, so it serves
     /// the velocity map to round-off).
+    /// On failure `dep` is left as it was: a failed evaluation never moves the warm start.
     pub fn forward_factored(&self, q: &[f64], dep: &mut DependentState) -> Result<(usize, Lu9)> {
         if let Some((k, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(Error::Kinematics(format!(
@@ -231,12 +232,28 @@ impl Mechanism {
             )));
         }
         let start = *dep;
+        let solved = self.newton_forward(q, dep);
+        if solved.is_err() {
+            *dep = start;
+        }
+        solved
+    }
+
+    /// The Newton iteration of [`Mechanism::forward_factored`] from `dep`.
+    fn newton_forward(&self, q: &[f64], dep: &mut DependentState) -> Result<(usize, Lu9)> {
         for it in 1..=FK_MAX_ITERATIONS {
             let (h, m) = self.residual_and_jacobian(q, dep);
             let lu = checked_lu(m, q)?;
             let delta = lu.solve(&(-h)).ok_or_else(|| {
                 Error::Kinematics("singular constraint Jacobian in forward kinematics".into())
             })?;
+            // A NaN update is a failure, never a converged one (`amax` skips NaN).
+            if delta.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Kinematics(format!(
+                    "non-finite Newton update in forward kinematics at q_a = {:?}",
+                    &q[..ACTUATED]
+                )));
+            }
             // Damp large steps (far from the solution the Newton step can overshoot).
             let size = delta.amax();
             let scale = (0.2 / size).min(1.0);
@@ -248,7 +265,6 @@ impl Mechanism {
             }
         }
         let res = self.residual(q, dep).amax();
-        *dep = start;
         Err(Error::Kinematics(format!(
             "forward kinematics did not converge at q_a = {:?} (residual {res:.3e} m): \
              the pose is unreachable or the start is too far from it",

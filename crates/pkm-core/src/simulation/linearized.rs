@@ -380,17 +380,9 @@ impl LinearizedStepper {
             }
             big[(n + c, n + mg + c)] = h;
         }
-        if big.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Integrator(
-                "linearized: non-finite linearisation".into(),
-            ));
-        }
-        let e = big.exp();
-        if e.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Integrator(format!(
-                "linearized: matrix exponential failed for h = {h}"
-            )));
-        }
+        let e = bounded_exp(&big).map_err(|why| {
+            Error::Integrator(format!("linearized: the propagator for h = {h:e}: {why}"))
+        })?;
         let block = |r0: usize, c0: usize, cols: usize| -> Vec<f64> {
             let mut v = vec![0.0; n * cols];
             for c in 0..cols {
@@ -557,6 +549,42 @@ impl LinearizedStepper {
             let n = l.y.len();
             DMatrix::from_column_slice(n, n, &l.a)
         })
+    }
+}
+
+/// Largest 1-norm of A·h whose exponential is computed: scaling and squaring takes
+/// log2(‖A h‖₁ / 4.25) squarings, here at most 48 (milliseconds at the machine's size).
+/// The stiffest link mode of the machine (ω² ≈ 1e12 s⁻² at six modes) gives ‖A h‖₁ of
+/// order 1e10 at h = 1e-2 s.
+pub const MAX_EXP_NORM: f64 = 1e15;
+
+/// e^M by scaling and squaring (nalgebra), refused unless M is finite with ‖M‖₁ ≤
+/// [`MAX_EXP_NORM`]: nalgebra takes ceil(log2 ‖M‖) squarings, so an overflowing norm
+/// would loop 2⁶⁴ times, and its LU solve panics on a singular Padé denominator.
+pub fn bounded_exp(m: &DMatrix<f64>) -> std::result::Result<DMatrix<f64>, String> {
+    if let Some(k) = m.iter().position(|v| !v.is_finite()) {
+        let (r, c) = (k % m.nrows(), k / m.nrows());
+        return Err(format!("entry ({r}, {c}) = {:e} is not finite", m[k]));
+    }
+    let norm = m
+        .column_iter()
+        .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    if !(norm <= MAX_EXP_NORM) {
+        return Err(format!(
+            "‖A h‖₁ = {norm:e} exceeds {MAX_EXP_NORM:e}: the linearisation is not a model \
+             of this machine (or the step is far too long)"
+        ));
+    }
+    let e = m.exp();
+    match e.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(format!(
+            "the matrix exponential overflows (entry ({}, {}) = {:e})",
+            k % m.nrows(),
+            k / m.nrows(),
+            e[k]
+        )),
+        None => Ok(e),
     }
 }
 
@@ -744,6 +772,24 @@ mod tests {
             om += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         }
         assert!((y[0] - th).abs() < 2e-3, "{} vs {th}", y[0]);
+    }
+
+    #[test]
+    fn the_matrix_exponential_is_bounded_and_refuses_non_finite_or_huge_matrices() {
+        // e^{diag(-1, 2)} against the closed form.
+        let m = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 2.0]);
+        let e = bounded_exp(&m).unwrap();
+        assert!((e[(0, 0)] - (-1f64).exp()).abs() < 1e-15 && (e[(1, 1)] - 2f64.exp()).abs() < 1e-14);
+        // nalgebra's own exp would take 2^64 squarings here (the norm overflows).
+        let huge = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, 0.0, -1.0]);
+        let t = std::time::Instant::now();
+        assert!(bounded_exp(&huge).unwrap_err().contains("exceeds"));
+        assert!(t.elapsed().as_secs_f64() < 1.0);
+        let nan = DMatrix::from_row_slice(2, 2, &[0.0, f64::NAN, 0.0, 0.0]);
+        assert!(bounded_exp(&nan).unwrap_err().contains("(0, 1) = NaN"));
+        // An unstable model whose exponential overflows: refused, not inf.
+        let grow = DMatrix::from_row_slice(2, 2, &[800.0, 0.0, 0.0, 0.0]);
+        assert!(bounded_exp(&grow).unwrap_err().contains("overflows"));
     }
 
     #[test]
