@@ -227,10 +227,11 @@ impl Config {
         p.tip_inertia = match choice_item(by("shape.tip_inertia"), self.tip)? {
             "zero" => TipInertia::Zero,
             "platform" => TipInertia::Platform,
-            _ => TipInertia::Explicit {
+            "explicit" => TipInertia::Explicit {
                 in_plane: self.j_in,
                 out_of_plane: self.j_out,
             },
+            item => return Err(format!("shape.tip_inertia: item '{item}' is not served")),
         };
         Ok(p)
     }
@@ -243,7 +244,8 @@ impl Config {
             .expect("in XML");
         let method = match choice_item(by, self.method)? {
             "radau" => SolverMethod::Radau,
-            _ => SolverMethod::Linearized,
+            "linearized" => SolverMethod::Linearized,
+            item => return Err(format!("solver.method: item '{item}' is not served")),
         };
         Ok(SolverOptions {
             method,
@@ -322,6 +324,10 @@ impl PkmFlex {
             Var::solver_rtol => r(c.solver.rtol),
             Var::solver_atol => r(c.solver.atol),
             Var::solver_max_step => r(c.solver.max_step),
+            Var::solver_max_steps_per_call => {
+                Value::Integer(i32::try_from(c.solver.max_steps_per_call).unwrap_or(i32::MAX))
+            }
+            Var::solver_max_wall_time => r(c.solver.max_wall_time),
             Var::solver_method => Value::Integer(c.method),
             Var::solver_refresh_distance => r(c.solver.linearized.refresh_distance),
             Var::mass_ratio => r(self.built()?.calc.mass_ratio),
@@ -399,6 +405,10 @@ impl PkmFlex {
             Var::solver_rtol => c.solver.rtol = v.real(),
             Var::solver_atol => c.solver.atol = v.real(),
             Var::solver_max_step => c.solver.max_step = v.real(),
+            Var::solver_max_steps_per_call => {
+                c.solver.max_steps_per_call = usize::try_from(v.int()).unwrap_or(0)
+            }
+            Var::solver_max_wall_time => c.solver.max_wall_time = v.real(),
             Var::solver_method => c.method = v.int(),
             Var::solver_refresh_distance => c.solver.linearized.refresh_distance = v.real(),
         }

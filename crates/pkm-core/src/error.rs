@@ -25,19 +25,71 @@ pub enum Error {
 }
 
 impl Error {
-    /// A parameter error naming `name`, its `value` and the `reason` it is refused.
+    /// A parameter error naming `name`, its `value` (numbers in [`short`] form) and the
+    /// `reason` it is refused.
     pub fn parameter(
         name: impl Into<String>,
-        value: impl fmt::Display,
+        value: impl Shown,
         reason: impl Into<String>,
     ) -> Self {
         Error::InvalidParameter {
             name: name.into(),
-            value: value.to_string(),
+            value: value.shown(),
             reason: reason.into(),
         }
     }
 }
+
+/// A number as messages print it: the shortest decimal that reads back exactly for
+/// magnitudes in [1e-3, 1e6) (and 0), scientific otherwise (`1e300`, never 301 digits).
+pub fn short(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) || !x.is_finite() {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// A value in an error message ([`Error::parameter`]).
+pub trait Shown {
+    /// The printed value.
+    fn shown(&self) -> String;
+}
+
+impl Shown for f64 {
+    fn shown(&self) -> String {
+        short(*self)
+    }
+}
+
+impl Shown for str {
+    fn shown(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Shown for String {
+    fn shown(&self) -> String {
+        self.clone()
+    }
+}
+
+impl<T: Shown + ?Sized> Shown for &T {
+    fn shown(&self) -> String {
+        (**self).shown()
+    }
+}
+
+macro_rules! shown_by_display {
+    ($($t:ty),*) => {$(
+        impl Shown for $t {
+            fn shown(&self) -> String {
+                self.to_string()
+            }
+        }
+    )*};
+}
+shown_by_display!(usize, u64, u32, i32, bool);
 
 impl fmt::Display for Error {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -81,6 +133,20 @@ pub fn require_non_negative(name: &str, value: f64) -> Result<f64> {
         Ok(value)
     } else {
         Err(Error::parameter(name, value, "must be finite and >= 0"))
+    }
+}
+
+/// Checks that `value` is at most `max` (a bound above which the model is not a machine
+/// any more: its frequencies or forces would overflow); `what` says why.
+pub fn require_at_most(name: &str, value: f64, max: f64, what: &str) -> Result<f64> {
+    if value <= max {
+        Ok(value)
+    } else {
+        Err(Error::parameter(
+            name,
+            value,
+            format!("must be <= {} ({what})", short(max)),
+        ))
     }
 }
 

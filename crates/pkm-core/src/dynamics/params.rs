@@ -2,7 +2,19 @@
 //! defaults from Table 1 and Sec. 4.3 and validation whose messages name the FMU
 //! variable and its value.
 
-use crate::error::{Error, Result, require_finite, require_non_negative};
+use crate::error::{Error, Result, require_at_most, require_finite, require_non_negative, short};
+use crate::link::section::{MACHINE_SIZE, MAX_LENGTH};
+use crate::mechanism::geometry::MAX_ANGLE;
+
+/// Largest servo gain (N/m, N·m/rad, N·s/m, N·m·s/rad): a closed-loop frequency of
+/// 10⁶ rad/s on a 1 kg body, far above the link modes.
+pub const MAX_GAIN: f64 = 1e12;
+/// Largest gravity (m/s²).
+pub const MAX_GRAVITY: f64 = 1e3;
+/// Largest explicit tip inertia (kg·m²).
+pub const MAX_TIP_INERTIA: f64 = 1e3;
+/// Smallest angular distance of two carriages on the base circle (rad).
+pub const MIN_CARRIAGE_GAP: f64 = 1e-6;
 use crate::link::LinkProperties;
 use crate::link::shape::{Direction, Family};
 use crate::link::shape_set::{ShapeSet, validate_modes};
@@ -225,8 +237,29 @@ impl MachineParameters {
         g.validate()?;
         self.masses.validate()?;
         for i in 0..3 {
-            require_finite(&format!("q0.theta[{}]", i + 1), self.q0[i])?;
-            require_finite(&format!("q0.d[{}]", i + 1), self.q0[3 + i])?;
+            let theta = format!("q0.theta[{}]", i + 1);
+            require_finite(&theta, self.q0[i])?;
+            require_at_most(&theta, self.q0[i].abs(), MAX_ANGLE, "two turns either way")?;
+            let d = format!("q0.d[{}]", i + 1);
+            require_finite(&d, self.q0[3 + i])?;
+            require_at_most(&d, self.q0[3 + i].abs(), MAX_LENGTH, MACHINE_SIZE)?;
+        }
+        // Two carriages at one place: the constraint Jacobian is singular.
+        for i in 0..3 {
+            for j in 0..i {
+                let gap = (self.q0[i] - self.q0[j]).rem_euclid(std::f64::consts::TAU);
+                if gap.min(std::f64::consts::TAU - gap) < MIN_CARRIAGE_GAP {
+                    return Err(Error::parameter(
+                        format!("q0.theta[{}]", i + 1),
+                        self.q0[i],
+                        format!(
+                            "coincides with q0.theta[{}] = {}: two carriages at one place",
+                            j + 1,
+                            short(self.q0[j])
+                        ),
+                    ));
+                }
+            }
         }
         validate_modes(self.modes)?;
         require_non_negative("damping.zeta", self.damping_zeta)?;
@@ -238,17 +271,26 @@ impl MachineParameters {
             ));
         }
         require_non_negative("gravity", self.gravity)?;
-        require_non_negative("servo.Kp_theta", self.servo.kp_theta)?;
-        require_non_negative("servo.Kd_theta", self.servo.kd_theta)?;
-        require_non_negative("servo.Kp_d", self.servo.kp_d)?;
-        require_non_negative("servo.Kd_d", self.servo.kd_d)?;
+        require_at_most("gravity", self.gravity, MAX_GRAVITY, "a hundred g")?;
+        let gains = [
+            ("servo.Kp_theta", self.servo.kp_theta),
+            ("servo.Kd_theta", self.servo.kd_theta),
+            ("servo.Kp_d", self.servo.kp_d),
+            ("servo.Kd_d", self.servo.kd_d),
+        ];
+        for (name, k) in gains {
+            require_non_negative(name, k)?;
+            require_at_most(name, k, MAX_GAIN, "the servo would be stiffer than any link mode")?;
+        }
         if let TipInertia::Explicit {
             in_plane,
             out_of_plane,
         } = self.tip_inertia
         {
-            require_non_negative("shape.J_in", in_plane)?;
-            require_non_negative("shape.J_out", out_of_plane)?;
+            for (name, j) in [("shape.J_in", in_plane), ("shape.J_out", out_of_plane)] {
+                require_non_negative(name, j)?;
+                require_at_most(name, j, MAX_TIP_INERTIA, "a machine-tool body")?;
+            }
         }
         Ok(())
     }

@@ -11,9 +11,9 @@
 #![allow(clippy::excessive_precision)]
 
 use super::{
-    MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats,
+    Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats,
     check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
-    step_too_small, too_many_steps, underflow,
+    step_too_small, underflow,
 };
 use crate::error::{Error, Result};
 
@@ -219,7 +219,7 @@ impl Dop853 {
             return Ok(());
         }
         let n = self.n;
-        let t_start = *t;
+        let budget = Budget::new(&self.opts, *t);
         eval_rhs(sys, *t, y, &mut self.k[..n], call).map_err(|f| start_failure(*t, f))?;
         if self.h <= 0.0 {
             self.h = match self.opts.initial_step {
@@ -231,9 +231,7 @@ impl Dop853 {
         let mut failures = 0;
         let mut last_failure = None;
         loop {
-            if call.steps >= self.opts.max_steps as u64 {
-                return Err(too_many_steps(self.opts.max_steps, t_start, *t, t_end));
-            }
+            budget.check(call.steps, *t, t_end)?;
             let h_try = nan_min(self.h, hmax);
             if step_too_small(*t, h_try) {
                 self.reset();

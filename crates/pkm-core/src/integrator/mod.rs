@@ -93,8 +93,12 @@ pub struct RadauOptions {
     /// starting-step estimate). Used once: later calls continue with the step size
     /// suggested by the controller (`solver.initial_step`).
     pub initial_step: Option<f64>,
-    /// Largest number of step attempts in one `integrate` call (`solver.max_steps`).
+    /// Largest number of step attempts in one `integrate` call
+    /// (`solver.max_steps_per_call`).
     pub max_steps: usize,
+    /// Wall-clock budget of one `integrate` call (s; infinity for none)
+    /// (`solver.max_wall_time`).
+    pub max_wall_time: f64,
     /// Radau only: the Jacobian is kept for the next step when the Newton contraction
     /// factor was at most this (Hairer's `thet`, default 0.001; raise to ~0.1 when the
     /// Jacobian is expensive). In [0, 1) (`solver.jac_recompute_theta`).
@@ -109,6 +113,7 @@ impl Default for RadauOptions {
             max_step: f64::INFINITY,
             initial_step: None,
             max_steps: 100_000,
+            max_wall_time: f64::INFINITY,
             jac_recompute_theta: 0.001,
         }
     }
@@ -148,11 +153,12 @@ impl RadauOptions {
                 }
             }
         }
-        if self.max_step.is_nan() || self.max_step <= 0.0 {
+        if self.max_step.is_nan() || self.max_step < MIN_MAX_STEP {
             return Err(Error::parameter(
                 "solver.max_step",
                 self.max_step,
-                "must be > 0 (or infinity for no limit)",
+                "must be >= 1e-12 s (or infinity for no limit): shorter steps lose the time \
+                 to round-off and cannot finish a step within solver.max_steps_per_call",
             ));
         }
         if let Some(h) = self.initial_step
@@ -165,7 +171,18 @@ impl RadauOptions {
             ));
         }
         if self.max_steps == 0 {
-            return Err(Error::parameter("solver.max_steps", 0, "must be >= 1"));
+            return Err(Error::parameter(
+                "solver.max_steps_per_call",
+                0,
+                "must be >= 1",
+            ));
+        }
+        if !(self.max_wall_time > 0.0) {
+            return Err(Error::parameter(
+                "solver.max_wall_time",
+                self.max_wall_time,
+                "must be > 0 s (or infinity for no limit)",
+            ));
         }
         if !(self.jac_recompute_theta >= 0.0 && self.jac_recompute_theta < 1.0) {
             return Err(Error::parameter(
@@ -224,6 +241,9 @@ impl StepStats {
         self.newton_iters += other.newton_iters;
     }
 }
+
+/// Smallest `max_step` (s).
+pub const MIN_MAX_STEP: f64 = 1e-12;
 
 /// Unit roundoff used in the step-size underflow test and the finite-difference increments
 /// (RADAU5's default `UROUND`).
@@ -344,12 +364,45 @@ fn underflow(t: f64, h: f64, last_failure: &Option<StepFailure>) -> Error {
     ))
 }
 
-/// Error for exceeding `max_steps` in one call.
-fn too_many_steps(max_steps: usize, t_start: f64, t: f64, t_end: f64) -> Error {
-    Error::Integrator(format!(
-        "too many steps: {max_steps} step attempts from t = {t_start:e} reached only \
-         t = {t:e} of t_end = {t_end:e} (raise solver.max_steps)"
-    ))
+/// The budget of one `integrate` call: step attempts and wall-clock time.
+struct Budget {
+    max_steps: u64,
+    max_wall_time: f64,
+    started: std::time::Instant,
+    t_start: f64,
+}
+
+impl Budget {
+    fn new(opts: &RadauOptions, t_start: f64) -> Self {
+        Budget {
+            max_steps: opts.max_steps as u64,
+            max_wall_time: opts.max_wall_time,
+            started: std::time::Instant::now(),
+            t_start,
+        }
+    }
+
+    /// Err once `attempts` or the time spent exceed the budget (checked before each
+    /// attempt).
+    fn check(&self, attempts: u64, t: f64, t_end: f64) -> Result<()> {
+        let t_start = self.t_start;
+        if attempts >= self.max_steps {
+            return Err(Error::Integrator(format!(
+                "too many steps: {attempts} step attempts from t = {t_start:e} reached only \
+                 t = {t:e} of t_end = {t_end:e} (raise solver.max_steps_per_call)"
+            )));
+        }
+        let spent = self.started.elapsed().as_secs_f64();
+        if spent > self.max_wall_time {
+            return Err(Error::Integrator(format!(
+                "over the wall-clock budget: {spent:.3e} s and {attempts} step attempts from \
+                 t = {t_start:e} reached only t = {t:e} of t_end = {t_end:e} (raise \
+                 solver.max_wall_time = {:e} s)",
+                self.max_wall_time
+            )));
+        }
+        Ok(())
+    }
 }
 
 /// `a.min(b)` that propagates NaN (`f64::min` returns the other operand, which would let

@@ -34,9 +34,9 @@
 
 use super::dense_lu::DenseLu;
 use super::{
-    MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
+    Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
     check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
-    step_too_small, too_many_steps, underflow,
+    step_too_small, underflow,
 };
 use crate::error::{Error, Result};
 use nalgebra::Complex;
@@ -309,7 +309,7 @@ impl Radau5 {
         if t_end == *t {
             return Ok(());
         }
-        let t_start = *t;
+        let budget = Budget::new(&self.opts, *t);
         eval_rhs(sys, *t, y, &mut self.f0, call).map_err(|f| start_failure(*t, f))?;
         if self.h <= 0.0 {
             self.h = self.opts.initial_step.unwrap_or(DEFAULT_INITIAL_STEP);
@@ -318,9 +318,7 @@ impl Radau5 {
         let mut failures = 0;
         let mut last_failure = None;
         loop {
-            if call.steps >= self.opts.max_steps as u64 {
-                return Err(too_many_steps(self.opts.max_steps, t_start, *t, t_end));
-            }
+            budget.check(call.steps, *t, t_end)?;
             let h_try = nan_min(self.h, hmax);
             if step_too_small(*t, h_try) {
                 self.reset();

@@ -1,6 +1,16 @@
 //! Tube cross-section and material of a flexible link (MODEL.md Sec. 2, Table 1).
 
-use crate::error::{Error, Result, require_positive};
+use crate::error::{Error, Result, require_at_most, require_positive, short};
+
+/// Largest length of the machine's parameters (m): beyond any machine tool, far below
+/// where its inertias overflow (`platform.thickness = 9.2e18` once gave NaN outputs).
+pub const MAX_LENGTH: f64 = 10.0;
+/// Why [`MAX_LENGTH`] bounds a length.
+pub const MACHINE_SIZE: &str = "a machine-tool dimension";
+/// Largest Young's modulus (Pa).
+pub const MAX_MODULUS: f64 = 1e13;
+/// Largest density (kg/m³).
+pub const MAX_DENSITY: f64 = 1e5;
 use serde::Serialize;
 
 /// Geometry and material of one flexible link: a circular tube of length `length`.
@@ -42,12 +52,26 @@ impl LinkProperties {
             return Err(Error::parameter(
                 "link.D_inner",
                 self.d_inner,
-                format!("must be smaller than link.D_outer = {}", self.d_outer),
+                format!("must be smaller than link.D_outer = {}", short(self.d_outer)),
             ));
         }
+        require_at_most("link.D_outer", self.d_outer, MAX_LENGTH, MACHINE_SIZE)?;
         require_positive("link.L", self.length)?;
+        require_at_most("link.L", self.length, MAX_LENGTH, MACHINE_SIZE)?;
         require_positive("link.E", self.youngs_modulus)?;
+        require_at_most(
+            "link.E",
+            self.youngs_modulus,
+            MAX_MODULUS,
+            "ten times diamond's; the link modes would overflow",
+        )?;
         require_positive("link.rho", self.density)?;
+        require_at_most(
+            "link.rho",
+            self.density,
+            MAX_DENSITY,
+            "four times osmium's; the link inertia would overflow",
+        )?;
         Ok(())
     }
 

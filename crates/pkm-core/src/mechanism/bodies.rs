@@ -2,7 +2,10 @@
 //! the paper's initial configuration (Sec. 4.3).
 
 use super::{ACTUATED, CHAINS};
-use crate::error::{Result, require_non_negative, require_positive};
+use crate::error::{Result, require_at_most, require_non_negative, require_positive};
+
+/// Largest mass of a body (kg).
+pub const MAX_MASS: f64 = 1e4;
 use crate::link::LinkProperties;
 use serde::Serialize;
 
@@ -54,6 +57,15 @@ impl Masses {
         require_non_negative("mass.column", self.column)?;
         require_non_negative("mass.slider", self.slider)?;
         require_positive("mass.platform", self.platform)?;
+        let masses = [
+            ("mass.carriage", self.carriage),
+            ("mass.column", self.column),
+            ("mass.slider", self.slider),
+            ("mass.platform", self.platform),
+        ];
+        for (name, m) in masses {
+            require_at_most(name, m, MAX_MASS, "a machine-tool body")?;
+        }
         Ok(())
     }
 }

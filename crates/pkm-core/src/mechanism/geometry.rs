@@ -1,6 +1,10 @@
 //! Geometry of the machine (Table 1 with the assumptions of MODEL.md Sec. 1).
 
-use crate::error::{Error, Result, require_positive};
+use crate::error::{Error, Result, require_at_most, require_positive, short};
+use crate::link::section::{MACHINE_SIZE, MAX_LENGTH};
+
+/// Largest magnitude of an angle parameter (rad): two turns either way.
+pub const MAX_ANGLE: f64 = 4.0 * std::f64::consts::PI;
 use nalgebra::Vector3;
 
 /// Dimensions of the mechanism that the kinematics needs.
@@ -48,12 +52,45 @@ impl Geometry {
             ));
         }
         require_positive("link.L", self.link_length)?;
+        let lengths = [
+            ("base.R", self.base_radius),
+            ("platform.R", self.platform_radius),
+            ("platform.thickness", self.platform_thickness),
+            ("tool.L", self.tool_length),
+            ("link.L", self.link_length),
+        ];
+        for (name, x) in lengths {
+            require_at_most(name, x, MAX_LENGTH, MACHINE_SIZE)?;
+        }
+        // The links lean inwards from the base circle to the platform (passive angles in
+        // (0°, 90°)) and span the gap between the circles.
+        if self.base_radius <= self.platform_radius {
+            return Err(Error::parameter(
+                "base.R",
+                self.base_radius,
+                format!(
+                    "must be larger than platform.R = {}: the mechanism cannot be assembled",
+                    short(self.platform_radius)
+                ),
+            ));
+        }
+        if self.link_length <= self.base_radius - self.platform_radius {
+            return Err(Error::parameter(
+                "link.L",
+                self.link_length,
+                format!(
+                    "must be longer than base.R - platform.R = {}: the links cannot reach \
+                     the platform",
+                    short(self.base_radius - self.platform_radius)
+                ),
+            ));
+        }
         for (i, b) in self.joint_angles.iter().enumerate() {
-            if !b.is_finite() {
+            if !(b.is_finite() && b.abs() <= MAX_ANGLE) {
                 return Err(Error::parameter(
                     format!("platform.joint_angle[{}]", i + 1),
                     b,
-                    "must be finite",
+                    "must be finite and within ±4π rad",
                 ));
             }
         }

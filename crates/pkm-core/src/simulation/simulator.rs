@@ -60,7 +60,17 @@ pub struct SolverOptions {
     /// Top of the slider travel (m): a setpoint with d_i above it (or below 0) leaves the
     /// workspace (`slider.d_max`).
     pub slider_max: f64,
+    /// Budget of one communication step: step attempts of radau
+    /// (`solver.max_steps_per_call`).
+    pub max_steps_per_call: usize,
+    /// Budget of one communication step: wall-clock time, s (`solver.max_wall_time`).
+    pub max_wall_time: f64,
 }
+
+/// Default of [`SolverOptions::max_steps_per_call`].
+pub const DEFAULT_MAX_STEPS_PER_CALL: usize = 100_000;
+/// Default of [`SolverOptions::max_wall_time`] (s).
+pub const DEFAULT_MAX_WALL_TIME: f64 = 10.0;
 
 impl Default for SolverOptions {
     fn default() -> Self {
@@ -72,6 +82,8 @@ impl Default for SolverOptions {
             linearized: LinearizedOptions::default(),
             gravity_grid: DEFAULT_GRAVITY_GRID,
             slider_max: DEFAULT_SLIDER_MAX,
+            max_steps_per_call: DEFAULT_MAX_STEPS_PER_CALL,
+            max_wall_time: DEFAULT_MAX_WALL_TIME,
         }
     }
 }
@@ -86,6 +98,8 @@ impl SolverOptions {
             // Newton contracts slower than 0.1 per iteration (Hairer's advice for
             // expensive Jacobians).
             jac_recompute_theta: 0.1,
+            max_steps: self.max_steps_per_call,
+            max_wall_time: self.max_wall_time,
             ..RadauOptions::default()
         }
     }
