@@ -16,7 +16,7 @@ use super::bytes::{ByteReader, ByteWriter};
 use super::instance::{CoSimModel, Value, check_ramp};
 use super::variables::{Causality, VARIABLES, Var, VarType, Variable};
 use pkm_core::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
-use pkm_core::error::Error;
+use pkm_core::error::{Error, require_field};
 use pkm_core::integrator::{RadauMemory, StepStats};
 use pkm_core::link::shape::Family;
 use pkm_core::link::shape_set::{MAX_MODES, ShapeSet};
@@ -802,10 +802,28 @@ impl CoSimModel for PkmFlex {
             for x in &mut a {
                 *x = r.f64("outputs")?;
             }
+            require_field("outputs", &a, OUTPUT_VALUES).map_err(msg)?;
             Some(Outputs::from_array(&a))
         } else {
             None
         };
+        if has_tol && !(tol.is_finite() && tol > 0.0) {
+            return Err(format!("corrupt FMU state: tolerance = {tol:e}"));
+        }
+        require_field("start time", &[start], 1).map_err(msg)?;
+        require_field("input derivatives", &io[INPUTS..], INPUTS).map_err(msg)?;
+        // The inputs as the set functions would take them: finite, inside min/max.
+        for v in VARIABLES.iter().filter(|v| v.causality == Causality::Input) {
+            let Some(x) = input_index(v.var).map(|k| io[k]) else {
+                continue;
+            };
+            if !x.is_finite() || v.min.is_some_and(|lo| x < lo) || v.max.is_some_and(|hi| x > hi) {
+                return Err(format!(
+                    "corrupt FMU state: input {} = {x:e} is not finite or outside its min/max",
+                    v.name
+                ));
+            }
+        }
         Ok(PkmState {
             core: Core {
                 config,
@@ -1065,6 +1083,205 @@ mod tests {
             assert!(!v.description.contains(&next), "{}: more items", v.name);
             assert!(choice_item(v, 0).is_err() && choice_item(v, items.len() as i32 + 1).is_err());
         }
+    }
+
+    use super::super::variables::by_name;
+
+    /// A PkmFlex with `params` set, initialized and stepped `steps` times by 1e-4 s.
+    fn running(params: &[(&str, Value)], steps: usize) -> PkmFlex {
+        let mut m = PkmFlex::new();
+        for (name, value) in params {
+            let v = by_name(name).unwrap();
+            m.check(v, value).unwrap();
+            m.set(v, value.clone()).unwrap();
+        }
+        m.exit_initialization().unwrap();
+        m.set(by_name("F_tool[3]").unwrap(), Value::Real(10.0))
+            .unwrap();
+        for k in 0..steps {
+            m.do_step(k as f64 * 1e-4, 1e-4).unwrap();
+        }
+        m
+    }
+
+    /// `state` through the byte format and into a copy of `m`: the error, if any.
+    fn restore(m: &PkmFlex, state: &PkmState) -> Result<(), String> {
+        let mut w = ByteWriter::new();
+        PkmFlex::serialize(state, &mut w);
+        let bytes = w.into_bytes();
+        let parsed = PkmFlex::deserialize(&mut ByteReader::new(&bytes))?;
+        m.clone().set_state(&parsed)
+    }
+
+    const LINEARIZED: (&str, Value) = ("solver.method", Value::Integer(2));
+
+    #[test]
+    fn a_state_that_parses_but_does_not_fit_is_refused_naming_the_field() {
+        type Patch = fn(&mut PkmState);
+        let linear: Vec<(&str, Patch)> = vec![
+            ("y", |s| {
+                s.snapshot.as_mut().unwrap().state.y.pop();
+            }),
+            ("y[3]", |s| {
+                s.snapshot.as_mut().unwrap().state.y[3] = f64::NAN
+            }),
+            ("quaternion", |s| {
+                s.snapshot.as_mut().unwrap().state.dep[6..].fill(0.0)
+            }),
+            ("inputs[2]", |s| {
+                s.snapshot.as_mut().unwrap().inputs[2] = f64::INFINITY
+            }),
+            ("q_cmd.d[1]", |s| {
+                s.snapshot.as_mut().unwrap().command[6] = f64::NAN
+            }),
+            ("linearized.A", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.stepper.lin.as_mut().unwrap().a.truncate(10);
+            }),
+            ("linearized.G[5]", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.stepper.lin.as_mut().unwrap().g[5] = f64::NAN;
+            }),
+            ("linearized.do/dw", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.stepper.lin.as_mut().unwrap().o_w.push(0.0);
+            }),
+            ("linearized.Φ", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.stepper.propagators[0].phi.pop();
+            }),
+            ("propagator h", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.stepper.propagators[0].h = -1e-4;
+            }),
+            ("energy.M*", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.energy.mass.truncate(3);
+            }),
+            ("energy.q*[0]", |s| {
+                let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+                l.energy.q[0] = f64::NEG_INFINITY;
+            }),
+            ("outputs[7]", |s| {
+                let mut a = s.core.outputs.unwrap().to_array();
+                a[7] = f64::NAN;
+                s.core.outputs = Some(Outputs::from_array(&a));
+            }),
+            ("input F_d[2]", |s| s.core.inputs[4] = 1e300),
+            ("input derivatives[0]", |s| s.core.derivatives[0] = f64::NAN),
+        ];
+        let radau: Vec<(&str, Patch)> = vec![
+            ("RadauMemory.cont", |s| {
+                s.snapshot.as_mut().unwrap().integrator.cont.pop();
+            }),
+            ("RadauMemory.h_old", |s| {
+                s.snapshot.as_mut().unwrap().integrator.h_old = f64::NAN
+            }),
+            ("RadauMemory.dim", |s| {
+                s.snapshot.as_mut().unwrap().integrator.dim += 1
+            }),
+        ];
+        for (params, patches) in [(vec![LINEARIZED], linear), (vec![], radau)] {
+            let mut m = running(&params, 3);
+            m.current_outputs().unwrap();
+            let good = m.get_state().unwrap();
+            restore(&m, &good).unwrap();
+            for (field, patch) in patches {
+                let mut bad = good.clone();
+                patch(&mut bad);
+                let e = restore(&m, &bad).expect_err(field);
+                assert!(e.contains(field), "{field}: {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn truncated_and_length_patched_states_are_refused_or_restored_never_a_panic() {
+        for params in [vec![LINEARIZED], vec![]] {
+            let mut m = running(&params, 2);
+            let state = m.get_state().unwrap();
+            let mut w = ByteWriter::new();
+            PkmFlex::serialize(&state, &mut w);
+            let bytes = w.into_bytes();
+            for cut in (0..bytes.len()).step_by(7) {
+                assert!(PkmFlex::deserialize(&mut ByteReader::new(&bytes[..cut])).is_err());
+            }
+            // Every 4-byte window patched to a few lengths: parsed states that are
+            // accepted must restore or be refused, the restored model must step.
+            let mut accepted = 0;
+            for at in (0..bytes.len().saturating_sub(4)).step_by(5) {
+                for patch in [0u32, 1, 9, 0xFFFF_FFFF] {
+                    let mut b = bytes.clone();
+                    b[at..at + 4].copy_from_slice(&patch.to_le_bytes());
+                    let Ok(s) = PkmFlex::deserialize(&mut ByteReader::new(&b)) else {
+                        continue;
+                    };
+                    let mut copy = m.clone();
+                    if copy.set_state(&s).is_ok() {
+                        accepted += 1;
+                        if let Ok(t) = copy.simulator().map(|sim| sim.time()) {
+                            let _ = copy.do_step(t, 1e-4);
+                        }
+                    }
+                }
+            }
+            assert!(accepted > 0);
+        }
+    }
+
+    #[test]
+    fn a_huge_entry_of_a_restored_linearisation_is_refused_at_the_step_not_looped_on() {
+        let mut m = running(&[LINEARIZED], 2);
+        let mut s = m.get_state().unwrap();
+        let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
+        l.stepper.lin.as_mut().unwrap().a[0] = -1e200;
+        l.stepper.propagators.clear();
+        restore(&m, &s).unwrap();
+        m.set_state(&s).unwrap();
+        let t = m.simulator().unwrap().time();
+        let clock = std::time::Instant::now();
+        let e = m.do_step(t, 1e-4).unwrap_err();
+        assert!(e.contains("exceeds"), "{e}");
+        assert!(clock.elapsed().as_secs_f64() < 2.0);
+        assert_eq!(m.simulator().unwrap().time(), t);
+    }
+
+    #[test]
+    fn a_step_over_its_budget_is_refused_with_the_state_at_its_start() {
+        // radau fmi2DoStep(0, 1e300): over the wall-clock budget, then over the steps.
+        for (params, what) in [
+            (
+                ("solver.max_wall_time", Value::Real(0.2)),
+                "wall-clock budget",
+            ),
+            (
+                ("solver.max_steps_per_call", Value::Integer(20)),
+                "too many steps",
+            ),
+        ] {
+            let mut m = running(&[params], 1);
+            let before = m.current_outputs().unwrap();
+            let clock = std::time::Instant::now();
+            let e = m.do_step(1e-4, 1e300).unwrap_err();
+            assert!(e.contains(what), "{e}");
+            assert!(clock.elapsed().as_secs_f64() < 5.0);
+            assert_eq!(m.simulator().unwrap().time(), 1e-4);
+            m.core.outputs = None;
+            let after = m.current_outputs().unwrap();
+            for (a, b) in before.to_array().iter().zip(after.to_array()) {
+                assert!((a - b).abs() <= 1e-9 * a.abs().max(1e-12), "{a} {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_ramped_input_leaving_its_bounds_refuses_the_step() {
+        let mut m = running(&[LINEARIZED], 1);
+        let v = by_name("F_d[3]").unwrap();
+        m.set_input_derivative(v, 1e300).unwrap();
+        let e = m.do_step(1e-4, 1e-4).unwrap_err();
+        assert!(e.contains("dF_d[3]/dt = 1e300") && e.contains("1e6"), "{e}");
+        assert_eq!(m.simulator().unwrap().time(), 1e-4);
     }
 
     #[test]

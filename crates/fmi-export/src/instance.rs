@@ -1065,13 +1065,13 @@ fn parse_state<M: CoSimModel>(bytes: &[u8]) -> Result<FmuState<M::State>, String
 /// steps: the end value is what it takes, so it is bounded as a set value is).
 pub fn check_ramp<V>(v: &Variable<V>, value: f64, derivative: f64, h: f64) -> Result<(), String> {
     let end = value + derivative * h;
-    let outside = !end.is_finite()
-        || v.min.is_some_and(|lo| end < lo)
-        || v.max.is_some_and(|hi| end > hi);
+    let outside =
+        !end.is_finite() || v.min.is_some_and(|lo| end < lo) || v.max.is_some_and(|hi| end > hi);
     if outside {
         let bound = |b: Option<f64>, inf: &str| b.map_or(inf.to_string(), |b| format!("{b:e}"));
         return Err(format!(
-            "d{}/dt = {derivative:e} refused: it ramps {} from {value:e} to {end:e} in the step              of {h:e} s, outside [{}, {}] (min, max of modelDescription.xml)",
+            "d{}/dt = {derivative:e} refused: it ramps {} from {value:e} to {end:e} in the step \
+             of {h:e} s, outside [{}, {}] (min, max of modelDescription.xml)",
             v.name,
             v.name,
             bound(v.min, "-inf"),

@@ -150,6 +150,27 @@ pub fn require_at_most(name: &str, value: f64, max: f64, what: &str) -> Result<f
     }
 }
 
+/// Checks a restored field (an FMU state): `values` has `len` entries, all finite. The
+/// message names the field, so that a state that parses but does not fit the model is
+/// refused before it is used.
+pub fn require_field(field: &str, values: &[f64], len: usize) -> Result<()> {
+    if values.len() != len {
+        return Err(Error::parameter(
+            format!("FMU state {field}"),
+            format!("{} entries", values.len()),
+            format!("this model has {len}"),
+        ));
+    }
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(k) => Err(Error::parameter(
+            format!("FMU state {field}[{k}]"),
+            values[k],
+            "must be finite",
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Checks that `value` is finite.
 pub fn require_finite(name: &str, value: f64) -> Result<f64> {
     if value.is_finite() {

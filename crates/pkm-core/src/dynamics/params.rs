@@ -280,7 +280,12 @@ impl MachineParameters {
         ];
         for (name, k) in gains {
             require_non_negative(name, k)?;
-            require_at_most(name, k, MAX_GAIN, "the servo would be stiffer than any link mode")?;
+            require_at_most(
+                name,
+                k,
+                MAX_GAIN,
+                "the servo would be stiffer than any link mode",
+            )?;
         }
         if let TipInertia::Explicit {
             in_plane,
@@ -337,6 +342,54 @@ mod tests {
         assert_eq!(
             q.shape_sets().unwrap().1.to_string(),
             "fixed-mass:1,fixed-pinned:1"
+        );
+    }
+
+    #[test]
+    fn parameters_that_cannot_assemble_or_overflow_are_refused_in_short_numbers() {
+        type Patch = fn(&mut MachineParameters);
+        let cases: [(Patch, &str); 8] = [
+            (
+                |p| p.geometry.base_radius = 0.01,
+                "invalid base.R = 0.01: must be larger than platform.R = 0.0225",
+            ),
+            (
+                |p| p.link.length = 0.1,
+                "invalid link.L = 0.1: must be longer than base.R - platform.R",
+            ),
+            (
+                |p| p.q0[2] = p.q0[0] + std::f64::consts::TAU,
+                "coincides with q0.theta[1]",
+            ),
+            (
+                |p| p.link.youngs_modulus = 1e300,
+                "invalid link.E = 1e300: must be <= 1e13",
+            ),
+            (
+                |p| p.servo.kp_d = f64::MAX,
+                "invalid servo.Kp_d = 1.7976931348623157e308: must be <= 1e12",
+            ),
+            (
+                |p| p.geometry.platform_thickness = 9.2e18,
+                "invalid platform.thickness = 9.2e18: must be <= 10",
+            ),
+            (|p| p.masses.slider = 1e200, "invalid mass.slider = 1e200"),
+            (|p| p.q0[4] = -1e30, "invalid q0.d[2] = 1e30"),
+        ];
+        for (patch, want) in cases {
+            let mut p = MachineParameters::default();
+            patch(&mut p);
+            let e = p.validate().unwrap_err().to_string();
+            assert!(e.contains(want) && e.len() < 200, "{e}");
+        }
+        let o = crate::integrator::RadauOptions {
+            max_step: 1e-300,
+            ..Default::default()
+        };
+        let e = o.validate(2).unwrap_err().to_string();
+        assert!(
+            e.starts_with("invalid solver.max_step = 1e-300: must be >= 1e-12"),
+            "{e}"
         );
     }
 

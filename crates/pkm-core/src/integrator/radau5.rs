@@ -38,7 +38,7 @@ use super::{
     check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
     step_too_small, underflow,
 };
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_field};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 
@@ -790,16 +790,33 @@ impl Radau5 {
                 format!("must have length n² = {}", n * n),
             ));
         }
-        let scalars = [m.h, m.h_old, m.faccon, m.h_acc, m.err_acc, m.lu_h];
-        let finite = scalars.iter().all(|v| v.is_finite() && *v >= 0.0)
-            && m.jacobian_t.is_finite()
-            && m.cont.iter().all(|v| v.is_finite())
-            && m.jacobian.iter().flatten().all(|v| v.is_finite());
-        if !finite || (!m.first && m.h_old <= 0.0) {
+        let scalars = [
+            ("h", m.h),
+            ("h_old", m.h_old),
+            ("faccon", m.faccon),
+            ("h_acc", m.h_acc),
+            ("err_acc", m.err_acc),
+            ("lu_h", m.lu_h),
+        ];
+        for (field, v) in scalars {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::parameter(
+                    format!("RadauMemory.{field}"),
+                    v,
+                    "must be finite and >= 0",
+                ));
+            }
+        }
+        require_field("RadauMemory.jacobian_t", &[m.jacobian_t], 1)?;
+        require_field("RadauMemory.cont", &m.cont, 3 * n)?;
+        if let Some(j) = &m.jacobian {
+            require_field("RadauMemory.jacobian", j, n * n)?;
+        }
+        if !m.first && m.h_old <= 0.0 {
             return Err(Error::parameter(
-                "RadauMemory",
-                "non-finite or negative values",
-                "must come from Radau5::memory",
+                "RadauMemory.h_old",
+                m.h_old,
+                "must be > 0 after the first step",
             ));
         }
         self.h = m.h;

@@ -52,7 +52,10 @@ impl LinkProperties {
             return Err(Error::parameter(
                 "link.D_inner",
                 self.d_inner,
-                format!("must be smaller than link.D_outer = {}", short(self.d_outer)),
+                format!(
+                    "must be smaller than link.D_outer = {}",
+                    short(self.d_outer)
+                ),
             ));
         }
         require_at_most("link.D_outer", self.d_outer, MAX_LENGTH, MACHINE_SIZE)?;

@@ -21,7 +21,7 @@
 // Column-major matrix kernels read best with explicit row/column indices.
 #![allow(clippy::needless_range_loop)]
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_field};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -543,6 +543,52 @@ impl LinearizedStepper {
         Ok(())
     }
 
+    /// Checks a restored stepper against a plant with `n` states, `m` inputs and `no`
+    /// outputs: options, every length and every value finite (messages name the field).
+    pub fn validate(&self, n: usize, m: usize, no: usize) -> Result<()> {
+        self.options.validate()?;
+        if let Some(l) = &self.lin {
+            for (field, v, len) in [
+                ("linearized.y*", &l.y, n),
+                ("linearized.w*", &l.w, m),
+                ("linearized.F*", &l.f, n),
+                ("linearized.A", &l.a, n * n),
+                ("linearized.G", &l.g, n * (m + 1)),
+                ("linearized.o*", &l.o, no),
+                ("linearized.do/dy", &l.o_y, no * n),
+                ("linearized.do/dw", &l.o_w, no * m),
+            ] {
+                require_field(field, v, len)?;
+            }
+        } else if !self.propagators.is_empty() {
+            return Err(Error::parameter(
+                "FMU state linearized.propagators",
+                self.propagators.len(),
+                "must be empty without a linearisation",
+            ));
+        }
+        if self.propagators.len() > PROPAGATOR_CACHE {
+            return Err(Error::parameter(
+                "FMU state linearized.propagators",
+                self.propagators.len(),
+                format!("at most {PROPAGATOR_CACHE} are kept"),
+            ));
+        }
+        for p in &self.propagators {
+            if !(p.h.is_finite() && p.h > 0.0) {
+                return Err(Error::parameter(
+                    "FMU state linearized propagator h",
+                    p.h,
+                    "must be finite and > 0",
+                ));
+            }
+            require_field("linearized.Φ", &p.phi, n * n)?;
+            require_field("linearized.Γ1", &p.gamma1, n * (m + 1))?;
+            require_field("linearized.Γ2", &p.gamma2, n * (m + 1))?;
+        }
+        require_field("linearized.last_residual", &[self.stats.last_residual], 1)
+    }
+
     /// A = ∂F/∂y of the current linearisation as a matrix (for tests and diagnostics).
     pub fn jacobian(&self) -> Option<DMatrix<f64>> {
         self.lin.as_ref().map(|l| {
@@ -779,7 +825,9 @@ mod tests {
         // e^{diag(-1, 2)} against the closed form.
         let m = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, 2.0]);
         let e = bounded_exp(&m).unwrap();
-        assert!((e[(0, 0)] - (-1f64).exp()).abs() < 1e-15 && (e[(1, 1)] - 2f64.exp()).abs() < 1e-14);
+        assert!(
+            (e[(0, 0)] - (-1f64).exp()).abs() < 1e-15 && (e[(1, 1)] - 2f64.exp()).abs() < 1e-14
+        );
         // nalgebra's own exp would take 2^64 squarings here (the norm overflows).
         let huge = DMatrix::from_row_slice(2, 2, &[-1e200, 1.0, 0.0, -1.0]);
         let t = std::time::Instant::now();

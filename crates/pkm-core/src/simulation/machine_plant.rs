@@ -7,7 +7,7 @@ use super::outputs::{KINEMATIC_OUTPUTS, Outputs};
 use super::reference::Reference;
 use crate::dynamics::model::{Loads, MachineModel, Workspace};
 use crate::dynamics::servo::ServoTarget;
-use crate::error::Result;
+use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
 
@@ -176,6 +176,15 @@ impl EnergyModel {
             force: force.as_slice().to_vec(),
             potential: model.potential_energy(q, &dep),
         })
+    }
+
+    /// Checks a restored model for `n` coordinates (messages name the field).
+    pub fn validate(&self, n: usize) -> Result<()> {
+        require_field("energy.q*", &self.q, n)?;
+        require_field("energy.M*", &self.mass, n * n)?;
+        require_field("energy.K*", &self.stiffness, n * n)?;
+        require_field("energy.f*", &self.force, n)?;
+        require_field("energy.V*", &[self.potential], 1)
     }
 
     /// (kinetic, potential) at (q, u).

@@ -8,14 +8,14 @@
 //! not on the 0.16 m slider heights.
 
 use super::linearized::{LinearizedOptions, LinearizedStepper};
-use super::machine_plant::{EnergyModel, MachinePlant};
+use super::machine_plant::{EnergyModel, MachinePlant, TRACKING_INPUTS};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
 use super::reference::{COMMAND_VALUES, Command, CommandSignal, Reference};
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_field};
 use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
@@ -213,6 +213,41 @@ pub struct Snapshot {
     /// Whether a motion has been commanded since the start (the linearized method then
     /// takes the setpoints as inputs).
     pub tracking: bool,
+}
+
+impl Snapshot {
+    /// Checks a snapshot against the model it is restored into: every length, every
+    /// value finite, unit quaternions in the warm starts, the linearized method's parts
+    /// of the plant's sizes (the integrator memory is checked by [`Radau5::restore`]).
+    /// Messages name the field.
+    pub fn validate(&self, model: &MachineModel) -> Result<()> {
+        let n = model.dofs();
+        let st = &self.state;
+        require_field("time", &[st.t], 1)?;
+        require_field("y", &st.y, 2 * n)?;
+        for (field, dep) in [
+            ("kinematics warm start", &st.dep),
+            ("rigid kinematics warm start", &st.rigid_dep),
+        ] {
+            require_field(field, dep, 10)?;
+            let norm = dep[6..].iter().map(|x| x * x).sum::<f64>().sqrt();
+            if (norm - 1.0).abs() > 1e-6 {
+                return Err(Error::parameter(
+                    format!("FMU state {field} quaternion"),
+                    format!("norm {norm:e}"),
+                    "must be a unit quaternion",
+                ));
+            }
+        }
+        require_field("inputs", &self.inputs, 9)?;
+        Command::from_array(&self.command).validate()?;
+        if let Some(l) = &self.linearized {
+            let m = if self.tracking { TRACKING_INPUTS } else { 9 };
+            l.stepper.validate(2 * n, m, KINEMATIC_OUTPUTS)?;
+            l.energy.validate(n)?;
+        }
+        Ok(())
+    }
 }
 
 /// The linearized method's stepper and the energy model of its linearisation point.
@@ -716,13 +751,7 @@ impl Simulator {
 
     /// Restores a snapshot of a simulator of the same model.
     pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
-        if s.state.y.len() != self.state.y.len() {
-            return Err(Error::parameter(
-                "FMU state",
-                format!("{} integration variables", s.state.y.len()),
-                format!("does not match this instance ({})", self.state.y.len()),
-            ));
-        }
+        s.validate(&self.model)?;
         if s.linearized.is_some() != self.linear.is_some() {
             return Err(Error::parameter(
                 "FMU state",
