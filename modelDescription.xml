@@ -561,7 +561,7 @@
     </ScalarVariable>
     <!-- 119 -->
     <ScalarVariable name="solver.max_steps_per_call" valueReference="118" description="Budget of one fmi2DoStep: the largest number of internal step attempts of radau; a step over it is discarded (fmi2Discard, the state stays at the start of the step)" causality="parameter" variability="fixed">
-      <Integer start="100000" min="1"/>
+      <Integer start="100000" min="1" max="1000000000"/>
     </ScalarVariable>
     <!-- 120 -->
     <ScalarVariable name="solver.max_wall_time" valueReference="119" description="Budget of one fmi2DoStep: wall-clock limit (s) of the internal integration; a step over it is discarded (fmi2Discard, the state stays at the start of the step)" causality="parameter" variability="fixed">

@@ -1285,6 +1285,69 @@ mod tests {
     }
 
     #[test]
+    fn the_cases_of_issue_14_are_refused_quickly_naming_the_variable() {
+        let clock = std::time::Instant::now();
+        // link.E = 1e100 with linearized: its matrix exponential once never returned.
+        let mut m = PkmFlex::new();
+        m.set(by_name("link.E").unwrap(), Value::Real(1e100))
+            .unwrap();
+        m.set(by_name("solver.method").unwrap(), Value::Integer(2))
+            .unwrap();
+        let e = m.exit_initialization().unwrap_err();
+        assert!(e.contains("invalid link.E = 1e100: must be <= 1e13"), "{e}");
+        // modes = 6 and an input derivative of 9e18 N/s (a step once took 4-100 s).
+        let mut m = running(&[("modes", Value::Integer(6))], 1);
+        m.set_input_derivative(by_name("F_d[1]").unwrap(), 9e18)
+            .unwrap();
+        let e = m.do_step(1e-4, 1e-4).unwrap_err();
+        assert!(e.contains("dF_d[1]/dt = 9e18"), "{e}");
+        assert!(clock.elapsed().as_secs_f64() < 10.0);
+    }
+
+    #[test]
+    fn a_non_finite_output_after_a_step_is_an_error_of_the_generic_layer() {
+        use fmi_export::instance::{Instance, Mode};
+        use fmi_export::types::{FMI2_ERROR, fmi2CallbackFunctions};
+        let callbacks = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let mut inst = Instance::<PkmFlex>::new("test", callbacks, false);
+        let method = by_name("solver.method").unwrap().value_reference;
+        inst.set(
+            "fmi2SetInteger",
+            &[method],
+            vec![Value::Integer(2)],
+            &[VarType::Integer],
+        )
+        .unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        inst.do_step(0.0, 1e-4).unwrap();
+        // A restored energy model that is finite but overflows at the next state.
+        let m = inst.model();
+        let mut s = m.get_state().unwrap();
+        let e = &mut s
+            .snapshot
+            .as_mut()
+            .unwrap()
+            .linearized
+            .as_mut()
+            .unwrap()
+            .energy;
+        e.potential = f64::MAX;
+        e.stiffness.fill(f64::MAX);
+        m.set_state(&s).unwrap();
+        m.set(by_name("F_tool[1]").unwrap(), Value::Real(100.0))
+            .unwrap();
+        assert_eq!(inst.do_step(1e-4, 1e-4), Err(FMI2_ERROR));
+        assert_eq!(inst.mode(), Mode::Error);
+    }
+
+    #[test]
     fn start_values_are_the_model_defaults() {
         let c = PkmFlex::start_config();
         let p = c.machine_parameters().unwrap();

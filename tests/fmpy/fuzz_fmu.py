@@ -355,15 +355,13 @@ class Sequence:
         self.watch = watch
         self.inject = inject
         self.exclude = frozenset(exclude)
-        # "huge-finite": no finite value of magnitude >= 1e30 (inputs, parameters, patched
-        # state bytes); "radau-replay": no restore = replay check on a PkmFlex instance
+        # "radau-replay": no restore = replay check on a PkmFlex instance
         # with solver.method = radau; "command-replay": the motion commands of PkmFlex
         # (tool.r_cmd, q_cmd) are left alone (their first value re-linearises the machine,
         # and that linearisation is not free of round-off from the forward-kinematics warm
         # start, so a restored run differs in the last bits). For runs that must pass while
         # those known defects are open.
-        self.extremes = [x for x in EXTREME_REALS if not (
-            "huge-finite" in self.exclude and math.isfinite(x) and abs(x) >= 1e30)]
+        self.extremes = list(EXTREME_REALS)
         self.profile = profile_for(lib)
         self.ncalls = 0
         self.findings = []
@@ -955,8 +953,7 @@ class Sequence:
             b += bytes(rng.randrange(256) for _ in range(rng.randint(1, 16)))
         elif how == "nan-patch":
             i = rng.randrange(max(len(b) - 8, 1))
-            b[i:i + 8] = struct.pack("<d", rng.choice([NAN, INF, -INF] if "huge-finite" in
-                                                       self.exclude else [NAN, INF, -INF, 1e300]))
+            b[i:i + 8] = struct.pack("<d", rng.choice([NAN, INF, -INF, 1e300]))
         elif how == "random":
             b = bytearray(rng.randrange(256) for _ in range(rng.randint(0, 64)))
         elif how == "zero-length":
@@ -1562,7 +1559,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--replay-fraction", type=float, default=0.25)
     ap.add_argument("--exclude", action="append", default=[],
-                    choices=["huge-finite", "radau-replay", "command-replay"],
+                    choices=["radau-replay", "command-replay"],
                     help="leave out a class of calls with a known open defect")
     ap.add_argument("--trace", action="store_true",
                     help="run the sequences in this process, printing every call")

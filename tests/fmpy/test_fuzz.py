@@ -4,6 +4,7 @@ every kind of call; the fuzzer's checks made to fire (deliberately wrong invaria
 hanging and a crashing call), so that a run with zero findings means something; the
 known open defects kept visible as strict xfails; the valgrind scenario over both FMUs'
 C API when valgrind is installed."""
+import functools
 import os
 import pathlib
 import shutil
@@ -18,7 +19,7 @@ PKM = pathlib.Path(os.environ.get("PKMFLEX_PKM", ROOT / "target" / "release" / "
 
 # Classes of calls that hit open defects (see the xfail reasons below); left out of the
 # zero-findings runs until those are fixed.
-KNOWN = ("huge-finite", "radau-replay", "command-replay")
+KNOWN = ("radau-replay", "command-replay")
 # (FMU, sequences, calls per sequence, seed): ~1 min for both on the 2-core machine.
 CI_RUNS = [("PkmFlex", 2000, 40, 10_000), ("MillingForce", 2000, 40, 20_000)]
 
@@ -80,17 +81,30 @@ def test_a_crashing_call_is_reported_with_its_seed_and_the_run_goes_on():
     assert all("exit code -11" in f["detail"] for f in crashes), rep.summary()
 
 
+@functools.lru_cache(maxsize=None)
+def run_without_exclusions(name):
+    """400 sequences with every class of call (shared by the two tests below)."""
+    return Fuzzer(fmu(name), 40, jobs=2).run(400, 30_000)
+
+
+def test_without_exclusions_only_the_known_replay_defects_are_found():
+    """What the strict xfail below stands for, and nothing else: huge finite values
+    (1e300 inputs, parameters, derivatives, patched state bytes) find nothing any more."""
+    rep = run_without_exclusions("PkmFlex")
+    print(rep.summary())
+    assert set(rep.kinds()) <= {"replay"}, rep.summary()
+
+
 @pytest.mark.xfail(strict=True, reason=(
-    "open defects: (1) PkmFlex: a finite but huge input (e.g. F_d = 1e300 N, linearized) is "
-    "accepted and fmi2DoStep returns fmi2OK with energy/tool.a outputs NaN or inf; "
-    "(2) PkmFlex with solver.method = radau: reading the outputs at the communication "
-    "points changes the trajectory (relative 1e-9), so a restored state does not replay "
-    "bit for bit; (3) PkmFlex: the first motion command re-linearises the machine with "
-    "the round-off of the forward-kinematics warm start, so a restored run with commands "
-    "differs in the last bits. When fixed, this XPASSes: then drop KNOWN."))
+    "open defects: (1) PkmFlex with solver.method = radau: reading the outputs at the "
+    "communication points changes the trajectory (relative 1e-9), so a restored state does "
+    "not replay bit for bit; (2) PkmFlex: the first motion command re-linearises the machine "
+    "with the round-off of the forward-kinematics warm start, so a restored run with "
+    "commands differs in the last bits (both issue 10's configuration cache). When fixed, "
+    "this XPASSes: then drop KNOWN."))
 @pytest.mark.parametrize("name", ["PkmFlex"])
 def test_without_the_known_exclusions_nothing_is_found(name):
-    rep = Fuzzer(fmu(name), 40, jobs=2).run(400, 30_000)
+    rep = run_without_exclusions(name)
     print(rep.summary())
     assert not rep.findings, rep.summary()
 
