@@ -373,14 +373,17 @@ class Sequence:
         self.real_outputs = [x for x in self.reals if x.causality in ("output",
                                                                       "calculatedParameter")]
         self.real_inputs = [x for x in self.reals if x.causality == "input"]
+        commands = ("tool.r_cmd", "q_cmd")
         if "command-replay" in self.exclude:  # the motion commands are not fuzzed
-            self.real_inputs = [x for x in self.real_inputs
-                                if not x.name.startswith(("tool.r_cmd", "q_cmd"))]
+            self.real_inputs = [x for x in self.real_inputs if not x.name.startswith(commands)]
         self.obs_all = [x.vr for x in self.reals]
         self.obs_init = [x.vr for x in self.reals if x.causality in ("input", "parameter")]
         self.params = [x for x in v if x.causality == "parameter"]
         self.by_type = {t: [x for x in v if x.type == t]
                         for t in ("Real", "Integer", "Boolean", "String")}
+        if "command-replay" in self.exclude:  # nor set as any other Real
+            self.by_type["Real"] = [x for x in self.by_type["Real"]
+                                    if not x.name.startswith(commands)]
         self.envs = {}
         self.recording = None
         self._make_callbacks()

@@ -177,7 +177,7 @@ impl RadauOptions {
                 "must be >= 1",
             ));
         }
-        if !(self.max_wall_time > 0.0) {
+        if self.max_wall_time.is_nan() || self.max_wall_time <= 0.0 {
             return Err(Error::parameter(
                 "solver.max_wall_time",
                 self.max_wall_time,

@@ -616,7 +616,7 @@ pub fn bounded_exp(m: &DMatrix<f64>) -> std::result::Result<DMatrix<f64>, String
         .column_iter()
         .map(|c| c.iter().map(|v| v.abs()).sum::<f64>())
         .fold(0.0, f64::max);
-    if !(norm <= MAX_EXP_NORM) {
+    if norm.is_nan() || norm > MAX_EXP_NORM {
         return Err(format!(
             "‖A h‖₁ = {norm:e} exceeds {MAX_EXP_NORM:e}: the linearisation is not a model \
              of this machine (or the step is far too long)"
