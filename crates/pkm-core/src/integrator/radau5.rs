@@ -1544,7 +1544,21 @@ mod tests {
                     max_steps: 0,
                     ..base.clone()
                 },
-                "solver.max_steps",
+                "solver.max_steps_per_call",
+            ),
+            (
+                RadauOptions {
+                    max_wall_time: 0.0,
+                    ..base.clone()
+                },
+                "solver.max_wall_time",
+            ),
+            (
+                RadauOptions {
+                    max_step: 1e-300,
+                    ..base.clone()
+                },
+                "solver.max_step",
             ),
             (
                 RadauOptions {

@@ -34,6 +34,11 @@ pub struct MachinePlant<'a> {
 /// Inputs of the plant with a commanded motion: loads, q_ref − q0, q̇_ref.
 pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
 
+/// Inputs of the plant: the nine loads, with a commanded motion also the setpoints.
+pub fn input_count(tracking: bool) -> usize {
+    if tracking { TRACKING_INPUTS } else { 9 }
+}
+
 impl MachinePlant<'_> {
     /// The servo target of the inputs w.
     fn target(&self, w: &[f64]) -> ServoTarget {
@@ -65,11 +70,7 @@ impl Plant for MachinePlant<'_> {
     }
 
     fn input_dim(&self) -> usize {
-        if self.reference.is_some() {
-            TRACKING_INPUTS
-        } else {
-            9
-        }
+        input_count(self.reference.is_some())
     }
 
     fn output_dim(&self) -> usize {

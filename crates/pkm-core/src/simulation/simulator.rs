@@ -8,7 +8,7 @@
 //! not on the 0.16 m slider heights.
 
 use super::linearized::{LinearizedOptions, LinearizedStepper};
-use super::machine_plant::{EnergyModel, MachinePlant, TRACKING_INPUTS};
+use super::machine_plant::{EnergyModel, MachinePlant, input_count};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
@@ -242,7 +242,7 @@ impl Snapshot {
         require_field("inputs", &self.inputs, 9)?;
         Command::from_array(&self.command).validate()?;
         if let Some(l) = &self.linearized {
-            let m = if self.tracking { TRACKING_INPUTS } else { 9 };
+            let m = input_count(self.tracking);
             l.stepper.validate(2 * n, m, KINEMATIC_OUTPUTS)?;
             l.energy.validate(n)?;
         }
