@@ -557,7 +557,7 @@
     </ScalarVariable>
     <!-- 118 -->
     <ScalarVariable name="slider.d_max" valueReference="117" description="Top of the slider travel: a commanded pose with a slider height d_i above it (or below 0, the base) leaves the workspace and is refused (fmi2Discard); Table 1 gives no column height" causality="parameter" variability="fixed">
-      <Real unit="m" start="0.3" min="0.0"/>
+      <Real unit="m" start="0.3" min="0.0" max="10.0"/>
     </ScalarVariable>
     <!-- 119 -->
     <ScalarVariable name="solver.max_steps_per_call" valueReference="118" description="Budget of one fmi2DoStep: the largest number of internal step attempts of radau; a step over it is discarded (fmi2Discard, the state stays at the start of the step)" causality="parameter" variability="fixed">
