@@ -23,6 +23,9 @@ Invariants checked after every call (a violation is a *finding*):
   restored or bytes that cannot be read. Compared before/after: every readable Real
   (outputs, inputs, parameters), fmi2LastSuccessfulTime, and (for every call that is
   not a getter) the serialized FMU state byte for byte;
+- a `fmi2DoStep` with valid arguments that returns fmi2Error (a non-finite output after
+  the step) puts the instance into the error state, which the serialized state's header
+  must show;
 - a *model failure* of `fmi2DoStep` is fmi2Discard: the instance is then in the state
   "step failed", fmi2LastSuccessfulTime is unchanged and the outputs are those at the
   start of the step (relative 1e-9: re-evaluation may differ in round-off)
@@ -352,15 +355,13 @@ class Sequence:
         self.watch = watch
         self.inject = inject
         self.exclude = frozenset(exclude)
-        # "huge-finite": no finite value of magnitude >= 1e30 (inputs, parameters, patched
-        # state bytes); "radau-replay": no restore = replay check on a PkmFlex instance
+        # "radau-replay": no restore = replay check on a PkmFlex instance
         # with solver.method = radau; "command-replay": the motion commands of PkmFlex
         # (tool.r_cmd, q_cmd) are left alone (their first value re-linearises the machine,
         # and that linearisation is not free of round-off from the forward-kinematics warm
         # start, so a restored run differs in the last bits). For runs that must pass while
         # those known defects are open.
-        self.extremes = [x for x in EXTREME_REALS if not (
-            "huge-finite" in self.exclude and math.isfinite(x) and abs(x) >= 1e30)]
+        self.extremes = list(EXTREME_REALS)
         self.profile = profile_for(lib)
         self.ncalls = 0
         self.findings = []
@@ -372,14 +373,17 @@ class Sequence:
         self.real_outputs = [x for x in self.reals if x.causality in ("output",
                                                                       "calculatedParameter")]
         self.real_inputs = [x for x in self.reals if x.causality == "input"]
+        commands = ("tool.r_cmd", "q_cmd")
         if "command-replay" in self.exclude:  # the motion commands are not fuzzed
-            self.real_inputs = [x for x in self.real_inputs
-                                if not x.name.startswith(("tool.r_cmd", "q_cmd"))]
+            self.real_inputs = [x for x in self.real_inputs if not x.name.startswith(commands)]
         self.obs_all = [x.vr for x in self.reals]
         self.obs_init = [x.vr for x in self.reals if x.causality in ("input", "parameter")]
         self.params = [x for x in v if x.causality == "parameter"]
         self.by_type = {t: [x for x in v if x.type == t]
                         for t in ("Real", "Integer", "Boolean", "String")}
+        if "command-replay" in self.exclude:  # nor set as any other Real
+            self.by_type["Real"] = [x for x in self.by_type["Real"]
+                                    if not x.name.startswith(commands)]
         self.envs = {}
         self.recording = None
         self._make_callbacks()
@@ -553,11 +557,17 @@ class Sequence:
         if not legal and s != ERROR:
             self.finding("illegal-accepted", name,
                          f"{desc} in state {MODE_NAMES[mode0]} returned {s}")
-        refusal = s == ERROR and name != "fmi2ExitInitializationMode"
+        # fmi2Error of a legal fmi2DoStep with valid arguments is a model failure (a
+        # non-finite output after the step): the instance is then in the error state.
+        step_error = name == "fmi2DoStep" and legal and not expect_refusal
+        refusal = s == ERROR and name != "fmi2ExitInitializationMode" and not step_error
         if s in (OK, WARNING) and on_result is not None and legal:
             on_result(s)
         elif name == "fmi2ExitInitializationMode" and s == ERROR and legal:
             inst.mode = ERROR_MODE
+        elif step_error and s == ERROR:
+            inst.mode = ERROR_MODE
+            self.count("step-error")
         elif name == "fmi2DoStep" and s == DISCARD:
             inst.mode = STEP_FAILED
         if self.inject == "refusal" and refusal and self.real_inputs and inst.mode in (
@@ -946,8 +956,7 @@ class Sequence:
             b += bytes(rng.randrange(256) for _ in range(rng.randint(1, 16)))
         elif how == "nan-patch":
             i = rng.randrange(max(len(b) - 8, 1))
-            b[i:i + 8] = struct.pack("<d", rng.choice([NAN, INF, -INF] if "huge-finite" in
-                                                       self.exclude else [NAN, INF, -INF, 1e300]))
+            b[i:i + 8] = struct.pack("<d", rng.choice([NAN, INF, -INF, 1e300]))
         elif how == "random":
             b = bytearray(rng.randrange(256) for _ in range(rng.randint(0, 64)))
         elif how == "zero-length":
@@ -1553,7 +1562,7 @@ def main(argv=None):
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--replay-fraction", type=float, default=0.25)
     ap.add_argument("--exclude", action="append", default=[],
-                    choices=["huge-finite", "radau-replay", "command-replay"],
+                    choices=["radau-replay", "command-replay"],
                     help="leave out a class of calls with a known open defect")
     ap.add_argument("--trace", action="store_true",
                     help="run the sequences in this process, printing every call")

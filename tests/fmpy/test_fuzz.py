@@ -1,8 +1,8 @@
 """The call-sequence fuzzer (fuzz_fmu.py) in CI: a few thousand seeded sequences per FMU
 with zero findings and with the coverage that shows they got past initialization into
 every kind of call; the fuzzer's checks made to fire (deliberately wrong invariants, a
-hanging and a crashing call), so that a run with zero findings means something; the
-known open defects kept visible as strict xfails; the valgrind scenario over both FMUs'
+hanging and a crashing call), so that a run with zero findings means something; a run
+with no exclusions at all; the valgrind scenario over both FMUs'
 C API when valgrind is installed."""
 import os
 import pathlib
@@ -16,9 +16,9 @@ ROOT = pathlib.Path(__file__).resolve().parents[2]
 FMU_DIR = pathlib.Path(os.environ.get("PKMFLEX_FMU_DIR", ROOT / "target" / "fmu"))
 PKM = pathlib.Path(os.environ.get("PKMFLEX_PKM", ROOT / "target" / "release" / "pkm"))
 
-# Classes of calls that hit open defects (see the xfail reasons below); left out of the
-# zero-findings runs until those are fixed.
-KNOWN = ("huge-finite",)
+# Classes of calls that hit open defects, left out of the zero-findings runs until they
+# are fixed (each with a strict xfail run without it): none open today.
+KNOWN = ()
 # (FMU, sequences, calls per sequence, seed): ~1 min for both on the 2-core machine.
 CI_RUNS = [("PkmFlex", 2000, 40, 10_000), ("MillingForce", 2000, 40, 20_000)]
 
@@ -80,12 +80,12 @@ def test_a_crashing_call_is_reported_with_its_seed_and_the_run_goes_on():
     assert all("exit code -11" in f["detail"] for f in crashes), rep.summary()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "open defect: PkmFlex: a finite but huge input (e.g. F_d = 1e300 N, linearized) is "
-    "accepted and fmi2DoStep returns fmi2OK with energy/tool.a outputs NaN or inf. "
-    "When fixed, this XPASSes: then drop KNOWN."))
 @pytest.mark.parametrize("name", ["PkmFlex"])
-def test_without_the_known_exclusions_nothing_is_found(name):
+def test_without_exclusions_nothing_is_found(name):
+    """Every class of call, huge finite values (1e300 inputs, parameters, derivatives,
+    patched state bytes) and restore = replay with radau and motion commands included:
+    the defects once kept out (huge-finite: issue 14; radau-replay, command-replay:
+    issue 10's configuration cache) are fixed."""
     rep = Fuzzer(fmu(name), 40, jobs=2).run(400, 30_000)
     print(rep.summary())
     assert not rep.findings, rep.summary()

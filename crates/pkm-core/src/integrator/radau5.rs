@@ -34,11 +34,11 @@
 
 use super::dense_lu::DenseLu;
 use super::{
-    MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
-    check_integrate_args, eval_rhs, repeated_failure, start_failure, step_too_small,
-    too_many_steps, underflow,
+    Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
+    check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
+    step_too_small, underflow,
 };
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_field};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
 
@@ -309,7 +309,7 @@ impl Radau5 {
         if t_end == *t {
             return Ok(());
         }
-        let t_start = *t;
+        let budget = Budget::new(&self.opts, *t);
         eval_rhs(sys, *t, y, &mut self.f0, call).map_err(|f| start_failure(*t, f))?;
         if self.h <= 0.0 {
             self.h = self.opts.initial_step.unwrap_or(DEFAULT_INITIAL_STEP);
@@ -318,10 +318,8 @@ impl Radau5 {
         let mut failures = 0;
         let mut last_failure = None;
         loop {
-            if call.steps >= self.opts.max_steps as u64 {
-                return Err(too_many_steps(self.opts.max_steps, t_start, *t, t_end));
-            }
-            let h_try = self.h.min(hmax);
+            budget.check(call.steps, *t, t_end)?;
+            let h_try = nan_min(self.h, hmax);
             if step_too_small(*t, h_try) {
                 self.reset();
                 return Err(underflow(*t, h_try, &last_failure));
@@ -352,7 +350,7 @@ impl Radau5 {
                             if self.h_acc > 0.0 {
                                 let facgus =
                                     (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
-                                quot_raw = quot_raw.max(facgus);
+                                quot_raw = nan_max(quot_raw, facgus);
                             }
                             self.h_acc = h;
                             self.err_acc = err.max(1e-2);
@@ -453,7 +451,7 @@ impl Radau5 {
     /// Step size after an accepted step of size `h` (`h_try` before shortening to t_end)
     /// with error `err`, from the controller quotient h/h_new = `quot_raw` (before limiting).
     fn next_step(&mut self, h: f64, h_try: f64, err: f64, quot_raw: f64, last: bool) -> f64 {
-        let mut hnew = (h / quot_raw.clamp(FACR, FACL)).min(self.opts.max_step);
+        let mut hnew = nan_min(h / quot_raw.clamp(FACR, FACL), self.opts.max_step);
         if last && h < h_try {
             // The step was shortened to hit t_end: do not let that shrink the next one, as
             // far as the error estimate supports the step size tried before (an error at
@@ -463,10 +461,10 @@ impl Radau5 {
             } else {
                 h / quot_raw
             };
-            hnew = hnew.max(h_est.min(h_try));
+            hnew = nan_max(hnew, nan_min(h_est, h_try));
         }
         if self.reject {
-            hnew = hnew.min(h_try);
+            hnew = nan_min(hnew, h_try);
         }
         self.reject = false;
         let qt = hnew / h;
@@ -621,7 +619,7 @@ impl Radau5 {
         let n = self.n;
         let (fac1, alphn, betan) = (GAMMA / h, ALPHA / h, BETA / h);
         let nodes = [C1, C2, 1.0];
-        self.faccon = self.faccon.max(UROUND).powf(0.8);
+        self.faccon = nan_max(self.faccon, UROUND).powf(0.8);
         let mut theta = self.opts.jac_recompute_theta;
         let mut dyno_old = 0.0;
         let mut thq_old = 0.0;
@@ -792,16 +790,33 @@ impl Radau5 {
                 format!("must have length n² = {}", n * n),
             ));
         }
-        let scalars = [m.h, m.h_old, m.faccon, m.h_acc, m.err_acc, m.lu_h];
-        let finite = scalars.iter().all(|v| v.is_finite() && *v >= 0.0)
-            && m.jacobian_t.is_finite()
-            && m.cont.iter().all(|v| v.is_finite())
-            && m.jacobian.iter().flatten().all(|v| v.is_finite());
-        if !finite || (!m.first && m.h_old <= 0.0) {
+        let scalars = [
+            ("h", m.h),
+            ("h_old", m.h_old),
+            ("faccon", m.faccon),
+            ("h_acc", m.h_acc),
+            ("err_acc", m.err_acc),
+            ("lu_h", m.lu_h),
+        ];
+        for (field, v) in scalars {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::parameter(
+                    format!("RadauMemory.{field}"),
+                    v,
+                    "must be finite and >= 0",
+                ));
+            }
+        }
+        require_field("RadauMemory.jacobian_t", &[m.jacobian_t], 1)?;
+        require_field("RadauMemory.cont", &m.cont, 3 * n)?;
+        if let Some(j) = &m.jacobian {
+            require_field("RadauMemory.jacobian", j, n * n)?;
+        }
+        if !m.first && m.h_old <= 0.0 {
             return Err(Error::parameter(
-                "RadauMemory",
-                "non-finite or negative values",
-                "must come from Radau5::memory",
+                "RadauMemory.h_old",
+                m.h_old,
+                "must be > 0 after the first step",
             ));
         }
         self.h = m.h;
@@ -1529,7 +1544,21 @@ mod tests {
                     max_steps: 0,
                     ..base.clone()
                 },
-                "solver.max_steps",
+                "solver.max_steps_per_call",
+            ),
+            (
+                RadauOptions {
+                    max_wall_time: 0.0,
+                    ..base.clone()
+                },
+                "solver.max_wall_time",
+            ),
+            (
+                RadauOptions {
+                    max_step: 1e-300,
+                    ..base.clone()
+                },
+                "solver.max_step",
             ),
             (
                 RadauOptions {

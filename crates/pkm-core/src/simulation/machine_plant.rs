@@ -7,7 +7,7 @@ use super::outputs::{KINEMATIC_OUTPUTS, Outputs};
 use super::reference::Reference;
 use crate::dynamics::model::{Loads, MachineModel, Workspace};
 use crate::dynamics::servo::ServoTarget;
-use crate::error::Result;
+use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
 
@@ -32,6 +32,11 @@ pub struct MachinePlant<'a> {
 
 /// Inputs of the plant with a commanded motion: loads, q_ref − q0, q̇_ref.
 pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
+
+/// Inputs of the plant: the nine loads, with a commanded motion also the setpoints.
+pub fn input_count(tracking: bool) -> usize {
+    if tracking { TRACKING_INPUTS } else { 9 }
+}
 
 impl<'a> MachinePlant<'a> {
     /// The plant of `model` (with a commanded motion: its servo reference).
@@ -83,11 +88,7 @@ impl Plant for MachinePlant<'_> {
     }
 
     fn input_dim(&self) -> usize {
-        if self.reference.is_some() {
-            TRACKING_INPUTS
-        } else {
-            9
-        }
+        input_count(self.reference.is_some())
     }
 
     fn output_dim(&self) -> usize {
@@ -194,6 +195,15 @@ impl EnergyModel {
             force: force.as_slice().to_vec(),
             potential: model.potential_energy(q, &dep),
         })
+    }
+
+    /// Checks a restored model for `n` coordinates (messages name the field).
+    pub fn validate(&self, n: usize) -> Result<()> {
+        require_field("energy.q*", &self.q, n)?;
+        require_field("energy.M*", &self.mass, n * n)?;
+        require_field("energy.K*", &self.stiffness, n * n)?;
+        require_field("energy.f*", &self.force, n)?;
+        require_field("energy.V*", &[self.potential], 1)
     }
 
     /// (kinetic, potential) at (q, u).

@@ -9,14 +9,14 @@
 
 use super::auto::{ActiveMethod, AutoState, SwitchReason, linearization_cost};
 use super::linearized::{LinearizedOptions, LinearizedStepper, RangeWarning};
-use super::machine_plant::{EnergyModel, MachinePlant};
+use super::machine_plant::{EnergyModel, MachinePlant, input_count};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
 use super::reference::{COMMAND_VALUES, Command, CommandSignal, Reference};
 use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::statics::static_deflection;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_field};
 use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
@@ -69,7 +69,17 @@ pub struct SolverOptions {
     /// Top of the slider travel (m): a setpoint with d_i above it (or below 0) leaves the
     /// workspace (`slider.d_max`).
     pub slider_max: f64,
+    /// Budget of one communication step: step attempts of radau
+    /// (`solver.max_steps_per_call`).
+    pub max_steps_per_call: usize,
+    /// Budget of one communication step: wall-clock time, s (`solver.max_wall_time`).
+    pub max_wall_time: f64,
 }
+
+/// Default of [`SolverOptions::max_steps_per_call`].
+pub const DEFAULT_MAX_STEPS_PER_CALL: usize = 100_000;
+/// Default of [`SolverOptions::max_wall_time`] (s).
+pub const DEFAULT_MAX_WALL_TIME: f64 = 10.0;
 
 impl Default for SolverOptions {
     fn default() -> Self {
@@ -81,6 +91,8 @@ impl Default for SolverOptions {
             linearized: LinearizedOptions::default(),
             gravity_grid: DEFAULT_GRAVITY_GRID,
             slider_max: DEFAULT_SLIDER_MAX,
+            max_steps_per_call: DEFAULT_MAX_STEPS_PER_CALL,
+            max_wall_time: DEFAULT_MAX_WALL_TIME,
         }
     }
 }
@@ -95,6 +107,8 @@ impl SolverOptions {
             // Newton contracts slower than 0.1 per iteration (Hairer's advice for
             // expensive Jacobians).
             jac_recompute_theta: 0.1,
+            max_steps: self.max_steps_per_call,
+            max_wall_time: self.max_wall_time,
             ..RadauOptions::default()
         }
     }
@@ -168,6 +182,26 @@ pub struct Snapshot {
     pub tracking: bool,
     /// `solver.method = auto`: the active method, why, and the controller's measurements.
     pub auto: Option<AutoState>,
+}
+
+impl Snapshot {
+    /// Checks a snapshot against the model it is restored into: every length, every
+    /// value finite, the linearized method's parts of the plant's sizes (the integrator memory is checked by [`Radau5::restore`]).
+    /// Messages name the field.
+    pub fn validate(&self, model: &MachineModel) -> Result<()> {
+        let n = model.dofs();
+        let st = &self.state;
+        require_field("time", &[st.t], 1)?;
+        require_field("y", &st.y, 2 * n)?;
+        require_field("inputs", &self.inputs, 9)?;
+        Command::from_array(&self.command).validate()?;
+        if let Some(l) = &self.linearized {
+            let m = input_count(self.tracking);
+            l.stepper.validate(2 * n, m, KINEMATIC_OUTPUTS)?;
+            l.energy.validate(n)?;
+        }
+        Ok(())
+    }
 }
 
 /// The linearized method's stepper and the energy model of its linearisation point.
@@ -857,13 +891,7 @@ impl Simulator {
 
     /// Restores a snapshot of a simulator of the same model.
     pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
-        if s.state.y.len() != self.state.y.len() {
-            return Err(Error::parameter(
-                "FMU state",
-                format!("{} integration variables", s.state.y.len()),
-                format!("does not match this instance ({})", self.state.y.len()),
-            ));
-        }
+        s.validate(&self.model)?;
         let other = if self.auto.is_some() {
             s.auto.is_none()
         } else {
