@@ -1173,6 +1173,7 @@ mod tests {
     }
 
     const LINEARIZED: (&str, Value) = ("solver.method", Value::Integer(2));
+    const RADAU: (&str, Value) = ("solver.method", Value::Integer(1));
 
     #[test]
     fn a_state_that_parses_but_does_not_fit_is_refused_naming_the_field() {
@@ -1315,7 +1316,7 @@ mod tests {
                 "too many steps",
             ),
         ] {
-            let mut m = running(&[params], 1);
+            let mut m = running(&[RADAU, params], 1);
             let before = m.current_outputs().unwrap();
             let clock = std::time::Instant::now();
             let e = m.do_step(1e-4, 1e300).unwrap_err();
