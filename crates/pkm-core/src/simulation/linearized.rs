@@ -426,6 +426,12 @@ impl LinearizedStepper {
         w_dot: &[f64],
         h: f64,
     ) -> Result<Option<RangeWarning>> {
+        // A step that rounds to no time at all (a tiny communication step after a
+        // communication point within the time tolerance) leaves y as it is; it must not
+        // put a propagator for h = 0 into the cache.
+        if h <= 0.0 {
+            return Ok(None);
+        }
         if self.needs_refresh(y, plant.configuration_dim()) {
             self.linearize(plant, y, w)?;
         }
@@ -794,6 +800,24 @@ mod tests {
         }
         .to_string();
         assert!(msg.contains("radau") && msg.contains("20"));
+    }
+
+    #[test]
+    fn a_step_of_no_time_leaves_the_state_and_caches_no_propagator() {
+        // The fuzzer found a state refused at restore: a tiny step after a communication
+        // point within the time tolerance had cached a propagator for h = 0.
+        let mut s = LinearizedStepper::new(LinearizedOptions::default()).unwrap();
+        let mut y = vec![1e-3, 0.0];
+        s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], 1e-3).unwrap();
+        let (y1, cached) = (y.clone(), s.propagators.len());
+        for h in [0.0, -1e-18] {
+            assert_eq!(
+                s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h).unwrap(),
+                None
+            );
+        }
+        assert_eq!((y, s.propagators.len()), (y1, cached));
+        assert!(s.propagators.iter().all(|p| p.h > 0.0));
     }
 
     #[test]
