@@ -11,7 +11,8 @@
 //! - [`api`]: the C functions, generic over the model (panics caught, pointers checked).
 
 pub mod api;
-pub mod bytes;
+/// The byte format of FMU states (crate `state-bytes`, shared with the models' state types).
+pub use state_bytes as bytes;
 pub mod description;
 pub mod instance;
 pub mod registry;

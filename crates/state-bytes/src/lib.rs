@@ -1,6 +1,33 @@
 //! A small little-endian byte format for serialized FMU states: explicit fields, never
 //! raw memory. Every `f64` is written as its IEEE-754 bit pattern, so values round-trip
-//! exactly.
+//! exactly. Each type that goes into a state implements [`StateBytes`] next to its
+//! definition; an FMU adapter composes them.
+
+/// A type that writes itself into an FMU state and reads itself back. `read` checks
+/// what the bytes alone can tell (lengths, tags); consistency with the model that the
+/// state is restored into is checked by the type's own `validate` when it is restored.
+pub trait StateBytes: Sized {
+    /// Appends the value's fields.
+    fn write(&self, w: &mut ByteWriter);
+    /// Reads a value written by [`StateBytes::write`]; errors name the field.
+    fn read(r: &mut ByteReader) -> ReadResult<Self>;
+}
+
+impl<T: StateBytes> StateBytes for Option<T> {
+    fn write(&self, w: &mut ByteWriter) {
+        w.bool(self.is_some());
+        if let Some(v) = self {
+            v.write(w);
+        }
+    }
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        Ok(if r.bool("presence flag")? {
+            Some(T::read(r)?)
+        } else {
+            None
+        })
+    }
+}
 
 /// Appends fields to a byte vector.
 #[derive(Debug, Default)]
