@@ -24,6 +24,7 @@ pub use radau5::{Radau5, RadauMemory};
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// A system y' = f(t, y).
 pub trait OdeSystem {
@@ -227,6 +228,39 @@ pub struct StepStats {
     pub lu_decomps: u64,
     /// Simplified-Newton iterations.
     pub newton_iters: u64,
+}
+
+/// FMU-state bytes of the counters (any values are valid).
+impl StateBytes for StepStats {
+    fn write(&self, w: &mut ByteWriter) {
+        for x in [
+            self.steps,
+            self.accepted,
+            self.rejected,
+            self.rhs_evals,
+            self.jac_evals,
+            self.lu_decomps,
+            self.newton_iters,
+        ] {
+            w.u64(x);
+        }
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        let mut c = [0u64; 7];
+        for x in &mut c {
+            *x = r.u64("integrator statistics")?;
+        }
+        Ok(StepStats {
+            steps: c[0],
+            accepted: c[1],
+            rejected: c[2],
+            rhs_evals: c[3],
+            jac_evals: c[4],
+            lu_decomps: c[5],
+            newton_iters: c[6],
+        })
+    }
 }
 
 impl StepStats {

@@ -41,6 +41,7 @@ use super::{
 use crate::error::{Error, Result, require_field};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// Node c1 = (4 − √6)/10.
 const C1: f64 = 0.155_051_025_721_682_190_180_271_592_529_410_860_8;
@@ -887,6 +888,50 @@ pub struct RadauMemory {
     pub lu_h: f64,
     /// Cumulative counters.
     pub stats: StepStats,
+}
+
+/// FMU-state bytes of the integrator's memory; `Radau5::restore` checks the values.
+impl StateBytes for RadauMemory {
+    fn write(&self, w: &mut ByteWriter) {
+        w.len(self.dim);
+        w.f64(self.h);
+        w.f64(self.h_old);
+        w.bool(self.first);
+        w.bool(self.reject);
+        for x in [self.faccon, self.h_acc, self.err_acc] {
+            w.f64(x);
+        }
+        w.f64s(&self.cont);
+        w.bool(self.jacobian.is_some());
+        if let Some(j) = &self.jacobian {
+            w.f64s(j);
+        }
+        w.f64(self.jacobian_t);
+        w.f64(self.lu_h);
+        self.stats.write(w);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        Ok(RadauMemory {
+            dim: r.u32("integrator dimension")? as usize,
+            h: r.f64("h")?,
+            h_old: r.f64("h_old")?,
+            first: r.bool("first")?,
+            reject: r.bool("reject")?,
+            faccon: r.f64("faccon")?,
+            h_acc: r.f64("h_acc")?,
+            err_acc: r.f64("err_acc")?,
+            cont: r.f64s("collocation polynomial")?,
+            jacobian: if r.bool("has Jacobian")? {
+                Some(r.f64s("Jacobian")?)
+            } else {
+                None
+            },
+            jacobian_t: r.f64("Jacobian time")?,
+            lu_h: r.f64("LU step size")?,
+            stats: StepStats::read(r)?,
+        })
+    }
 }
 
 /// Wire form of [`RadauMemory`]: f64 values as bit patterns.

@@ -24,6 +24,7 @@
 use crate::error::{Error, Result, require_field};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// The system seen by the linearised stepper.
 pub trait Plant {
@@ -180,6 +181,99 @@ pub struct LinearizedStepper {
     /// Work vector of a step (not part of the state).
     #[serde(skip)]
     scratch: Vec<f64>,
+}
+
+/// FMU-state bytes of the stepper: options, linearisation, propagators, counters;
+/// [`LinearizedStepper::validate`] checks them against the plant.
+impl StateBytes for LinearizedStepper {
+    fn write(&self, w: &mut ByteWriter) {
+        let o = &self.options;
+        w.f64(o.refresh_distance);
+        w.f64(o.residual_tolerance);
+        w.f64(o.residual_floor);
+        w.u64(o.check_interval);
+        w.bool(self.lin.is_some());
+        if let Some(lin) = &self.lin {
+            for v in [
+                &lin.y, &lin.w, &lin.f, &lin.a, &lin.g, &lin.o, &lin.o_y, &lin.o_w,
+            ] {
+                w.f64s(v);
+            }
+        }
+        w.len(self.propagators.len());
+        for p in &self.propagators {
+            w.f64(p.h);
+            w.f64s(&p.phi);
+            w.f64s(&p.gamma1);
+            w.f64s(&p.gamma2);
+        }
+        let c = &self.stats;
+        for x in [
+            c.steps,
+            c.linearizations,
+            c.propagators,
+            c.checks,
+            c.warnings,
+        ] {
+            w.u64(x);
+        }
+        w.f64(c.last_residual);
+        w.u64(c.since_check);
+        w.u64(c.window_linearizations);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        let options = LinearizedOptions {
+            refresh_distance: r.f64("refresh distance")?,
+            residual_tolerance: r.f64("residual tolerance")?,
+            residual_floor: r.f64("residual floor")?,
+            check_interval: r.u64("check interval")?,
+        };
+        let lin = if r.bool("has linearisation")? {
+            Some(Linearization {
+                y: r.f64s("y*")?,
+                w: r.f64s("w*")?,
+                f: r.f64s("F*")?,
+                a: r.f64s("A")?,
+                g: r.f64s("G")?,
+                o: r.f64s("o*")?,
+                o_y: r.f64s("do/dy")?,
+                o_w: r.f64s("do/dw")?,
+            })
+        } else {
+            None
+        };
+        let count = r.len("propagators", 8)?;
+        let mut propagators = Vec::with_capacity(count);
+        for _ in 0..count {
+            propagators.push(Propagator {
+                h: r.f64("propagator step")?,
+                phi: r.f64s("Φ")?,
+                gamma1: r.f64s("Γ1")?,
+                gamma2: r.f64s("Γ2")?,
+            });
+        }
+        let mut c = [0u64; 5];
+        for x in &mut c {
+            *x = r.u64("linearized statistics")?;
+        }
+        let stats = LinearizedStats {
+            steps: c[0],
+            linearizations: c[1],
+            propagators: c[2],
+            checks: c[3],
+            warnings: c[4],
+            last_residual: r.f64("last residual")?,
+            since_check: r.u64("steps since check")?,
+            window_linearizations: r.u64("linearisations in the window")?,
+        };
+        Ok(LinearizedStepper::from_parts(
+            options,
+            lin,
+            propagators,
+            stats,
+        ))
+    }
 }
 
 /// A message of the validity indicator for the caller to log.

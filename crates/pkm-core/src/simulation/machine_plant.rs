@@ -10,6 +10,7 @@ use crate::dynamics::servo::ServoTarget;
 use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// Finite-difference steps of the linearisation: configuration (m, rad), speeds.
 const CONFIGURATION_STEP: f64 = 1e-7;
@@ -173,6 +174,26 @@ pub struct EnergyModel {
     pub force: Vec<f64>,
     /// V(q*).
     pub potential: f64,
+}
+
+/// FMU-state bytes of the energy model; [`EnergyModel::validate`] checks them.
+impl StateBytes for EnergyModel {
+    fn write(&self, w: &mut ByteWriter) {
+        for v in [&self.q, &self.mass, &self.stiffness, &self.force] {
+            w.f64s(v);
+        }
+        w.f64(self.potential);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        Ok(EnergyModel {
+            q: r.f64s("energy q*")?,
+            mass: r.f64s("energy M*")?,
+            stiffness: r.f64s("energy K*")?,
+            force: r.f64s("energy f*")?,
+            potential: r.f64("energy V*")?,
+        })
+    }
 }
 
 impl EnergyModel {
