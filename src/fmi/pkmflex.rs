@@ -12,25 +12,17 @@
 //! value + derivative·(t − t_comm); after that step the input holds its value at the end
 //! of the step and the derivatives are zero.
 
-use super::bytes::{ByteReader, ByteWriter};
+use super::bytes::{ByteReader, ByteWriter, StateBytes};
 use super::instance::{CoSimModel, Value, check_ramp};
 use super::variables::{Causality, VARIABLES, Var, VarType, Variable};
 use pkm_core::dynamics::{Loads, MachineModel, MachineParameters, ShapeChoice, TipInertia};
 use pkm_core::error::{Error, require_field};
-use pkm_core::integrator::{RadauMemory, StepStats};
+use pkm_core::integrator::StepStats;
 use pkm_core::link::shape::Family;
 use pkm_core::link::shape_set::{MAX_MODES, ShapeSet};
-use pkm_core::simulation::auto::{ActiveMethod, AutoState, SwitchReason};
-use pkm_core::simulation::linearized::{
-    Linearization, LinearizedOptions, LinearizedStats, LinearizedStepper, Propagator,
-};
-use pkm_core::simulation::machine_plant::EnergyModel;
 use pkm_core::simulation::outputs::OUTPUT_VALUES;
 use pkm_core::simulation::reference::{COMMAND_VALUES, Command};
-use pkm_core::simulation::simulator::LinearState;
-use pkm_core::simulation::{
-    MachineState, Outputs, Simulator, Snapshot, SolverMethod, SolverOptions,
-};
+use pkm_core::simulation::{Outputs, Simulator, Snapshot, SolverMethod, SolverOptions};
 
 /// Number of Real inputs: the loads F_theta, F_d, F_tool (0..9), then the commanded
 /// motion tool.r_cmd, q_cmd.theta, q_cmd.d (9..18).
@@ -743,7 +735,7 @@ impl CoSimModel for PkmFlex {
         }
         w.bool(s.snapshot.is_some());
         if let Some(snap) = &s.snapshot {
-            write_snapshot(snap, w);
+            snap.write(w);
         }
         w.bool(s.core.outputs.is_some());
         if let Some(o) = &s.core.outputs {
@@ -805,7 +797,7 @@ impl CoSimModel for PkmFlex {
             *x = r.f64("inputs")?;
         }
         let snapshot = if r.bool("has snapshot")? {
-            Some(read_snapshot(r)?)
+            Some(Snapshot::read(r)?)
         } else {
             None
         };
@@ -848,279 +840,6 @@ impl CoSimModel for PkmFlex {
             snapshot,
         })
     }
-}
-
-fn write_snapshot(s: &Snapshot, w: &mut ByteWriter) {
-    let st = &s.state;
-    w.f64(st.t);
-    w.f64s(&st.y);
-    for x in &s.inputs {
-        w.f64(*x);
-    }
-    let m = &s.integrator;
-    w.len(m.dim);
-    for x in [m.h, m.h_old] {
-        w.f64(x);
-    }
-    w.bool(m.first);
-    w.bool(m.reject);
-    for x in [m.faccon, m.h_acc, m.err_acc] {
-        w.f64(x);
-    }
-    w.f64s(&m.cont);
-    w.bool(m.jacobian.is_some());
-    if let Some(j) = &m.jacobian {
-        w.f64s(j);
-    }
-    w.f64(m.jacobian_t);
-    w.f64(m.lu_h);
-    let st = &m.stats;
-    for x in [
-        st.steps,
-        st.accepted,
-        st.rejected,
-        st.rhs_evals,
-        st.jac_evals,
-        st.lu_decomps,
-        st.newton_iters,
-    ] {
-        w.u64(x);
-    }
-    w.bool(s.linearized.is_some());
-    if let Some(l) = &s.linearized {
-        write_linear_state(l, w);
-    }
-    for x in &s.command {
-        w.f64(*x);
-    }
-    w.bool(s.tracking);
-    w.bool(s.auto.is_some());
-    if let Some(a) = &s.auto {
-        write_auto_state(a, w);
-    }
-}
-
-/// `auto`'s controller: active method, reason, counters and measurements.
-fn write_auto_state(a: &AutoState, w: &mut ByteWriter) {
-    w.bool(a.active == ActiveMethod::Linearized);
-    w.u8(a.reason.code());
-    w.u64(a.switches);
-    for x in [
-        a.refresh_interval,
-        a.last_linearization,
-        a.radau_rate,
-        a.settle_t,
-    ] {
-        w.f64(x);
-    }
-    w.f64s(&a.settle_q);
-}
-
-fn read_auto_state(r: &mut ByteReader) -> Result<AutoState, String> {
-    let active = if r.bool("auto: active method")? {
-        ActiveMethod::Linearized
-    } else {
-        ActiveMethod::Radau
-    };
-    let code = r.u8("auto: reason")?;
-    let reason = SwitchReason::from_code(code)
-        .ok_or_else(|| format!("corrupt FMU state: auto switch reason {code}"))?;
-    Ok(AutoState {
-        active,
-        reason,
-        switches: r.u64("auto: switches")?,
-        refresh_interval: r.f64("auto: refresh interval")?,
-        last_linearization: r.f64("auto: last linearisation")?,
-        radau_rate: r.f64("auto: radau rate")?,
-        settle_t: r.f64("auto: settle time")?,
-        settle_q: r.f64s("auto: settle configuration")?,
-    })
-}
-
-/// The linearized method's state: options, linearisation, propagators, counters and
-/// energy model (format version 2).
-fn write_linear_state(l: &LinearState, w: &mut ByteWriter) {
-    let st = &l.stepper;
-    let o = &st.options;
-    w.f64(o.refresh_distance);
-    w.f64(o.residual_tolerance);
-    w.f64(o.residual_floor);
-    w.u64(o.check_interval);
-    w.bool(st.lin.is_some());
-    if let Some(lin) = &st.lin {
-        for v in [
-            &lin.y, &lin.w, &lin.f, &lin.a, &lin.g, &lin.o, &lin.o_y, &lin.o_w,
-        ] {
-            w.f64s(v);
-        }
-    }
-    w.len(st.propagators.len());
-    for p in &st.propagators {
-        w.f64(p.h);
-        w.f64s(&p.phi);
-        w.f64s(&p.gamma1);
-        w.f64s(&p.gamma2);
-    }
-    let c = &st.stats;
-    for x in [
-        c.steps,
-        c.linearizations,
-        c.propagators,
-        c.checks,
-        c.warnings,
-    ] {
-        w.u64(x);
-    }
-    w.f64(c.last_residual);
-    w.u64(c.since_check);
-    w.u64(c.window_linearizations);
-    let e = &l.energy;
-    for v in [&e.q, &e.mass, &e.stiffness, &e.force] {
-        w.f64s(v);
-    }
-    w.f64(e.potential);
-    w.u64(l.energy_of);
-}
-
-fn read_linear_state(r: &mut ByteReader) -> Result<LinearState, String> {
-    let options = LinearizedOptions {
-        refresh_distance: r.f64("refresh distance")?,
-        residual_tolerance: r.f64("residual tolerance")?,
-        residual_floor: r.f64("residual floor")?,
-        check_interval: r.u64("check interval")?,
-    };
-    let lin = if r.bool("has linearisation")? {
-        let mut v: Vec<Vec<f64>> = Vec::with_capacity(8);
-        for what in ["y*", "w*", "F*", "A", "G", "o*", "do/dy", "do/dw"] {
-            v.push(r.f64s(what)?);
-        }
-        let mut it = v.into_iter();
-        let mut next = || it.next().expect("eight vectors");
-        Some(Linearization {
-            y: next(),
-            w: next(),
-            f: next(),
-            a: next(),
-            g: next(),
-            o: next(),
-            o_y: next(),
-            o_w: next(),
-        })
-    } else {
-        None
-    };
-    let count = r.len("propagators", 8)?;
-    let mut propagators = Vec::with_capacity(count);
-    for _ in 0..count {
-        propagators.push(Propagator {
-            h: r.f64("propagator step")?,
-            phi: r.f64s("Φ")?,
-            gamma1: r.f64s("Γ1")?,
-            gamma2: r.f64s("Γ2")?,
-        });
-    }
-    let mut c = [0u64; 5];
-    for x in &mut c {
-        *x = r.u64("linearized statistics")?;
-    }
-    let stats = LinearizedStats {
-        steps: c[0],
-        linearizations: c[1],
-        propagators: c[2],
-        checks: c[3],
-        warnings: c[4],
-        last_residual: r.f64("last residual")?,
-        since_check: r.u64("steps since check")?,
-        window_linearizations: r.u64("linearisations in the window")?,
-    };
-    let energy = EnergyModel {
-        q: r.f64s("energy q*")?,
-        mass: r.f64s("energy M*")?,
-        stiffness: r.f64s("energy K*")?,
-        force: r.f64s("energy f*")?,
-        potential: r.f64("energy V*")?,
-    };
-    Ok(LinearState {
-        stepper: LinearizedStepper::from_parts(options, lin, propagators, stats),
-        energy,
-        energy_of: r.u64("energy model count")?,
-    })
-}
-
-fn read_snapshot(r: &mut ByteReader) -> Result<Snapshot, String> {
-    let t = r.f64("time")?;
-    let y = r.f64s("integration variables")?;
-    let inputs = r.f64_array::<9>("snapshot inputs")?;
-    let dim = r.u32("integrator dimension")? as usize;
-    let h = r.f64("h")?;
-    let h_old = r.f64("h_old")?;
-    let first = r.bool("first")?;
-    let reject = r.bool("reject")?;
-    let faccon = r.f64("faccon")?;
-    let h_acc = r.f64("h_acc")?;
-    let err_acc = r.f64("err_acc")?;
-    let cont = r.f64s("collocation polynomial")?;
-    let jacobian = if r.bool("has Jacobian")? {
-        Some(r.f64s("Jacobian")?)
-    } else {
-        None
-    };
-    let jacobian_t = r.f64("Jacobian time")?;
-    let lu_h = r.f64("LU step size")?;
-    let mut c = [0u64; 7];
-    for x in &mut c {
-        *x = r.u64("integrator statistics")?;
-    }
-    let linearized = if r.bool("has linearized state")? {
-        Some(read_linear_state(r)?)
-    } else {
-        None
-    };
-    let command = r.f64_array::<COMMAND_VALUES>("commanded motion")?;
-    let tracking = r.bool("tracking")?;
-    let auto = if r.bool("has auto state")? {
-        Some(read_auto_state(r)?)
-    } else {
-        None
-    };
-    if let Some(a) = &auto
-        && (a.active == ActiveMethod::Linearized) != linearized.is_some()
-    {
-        return Err(
-            "corrupt FMU state: auto's active method and the linearized state disagree".into(),
-        );
-    }
-    Ok(Snapshot {
-        auto,
-        command,
-        tracking,
-        linearized,
-        state: MachineState { t, y },
-        inputs,
-        integrator: RadauMemory {
-            dim,
-            h,
-            h_old,
-            first,
-            reject,
-            faccon,
-            h_acc,
-            err_acc,
-            cont,
-            jacobian,
-            jacobian_t,
-            lu_h,
-            stats: StepStats {
-                steps: c[0],
-                accepted: c[1],
-                rejected: c[2],
-                rhs_evals: c[3],
-                jac_evals: c[4],
-                lu_decomps: c[5],
-                newton_iters: c[6],
-            },
-        },
-    })
 }
 
 #[cfg(test)]

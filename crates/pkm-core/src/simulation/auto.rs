@@ -18,6 +18,7 @@
 //! itself [`HYSTERESIS`] times over. Between the two thresholds the active method stays.
 
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// Factor between the two switching thresholds.
 pub const HYSTERESIS: f64 = 4.0;
@@ -91,6 +92,45 @@ pub struct AutoState {
     pub settle_t: f64,
     /// The configuration at `settle_t`.
     pub settle_q: Vec<f64>,
+}
+
+/// FMU-state bytes of the controller (∞ and NaN are valid in its running means).
+impl StateBytes for AutoState {
+    fn write(&self, w: &mut ByteWriter) {
+        w.bool(self.active == ActiveMethod::Linearized);
+        w.u8(self.reason.code());
+        w.u64(self.switches);
+        for x in [
+            self.refresh_interval,
+            self.last_linearization,
+            self.radau_rate,
+            self.settle_t,
+        ] {
+            w.f64(x);
+        }
+        w.f64s(&self.settle_q);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        let active = if r.bool("auto: active method")? {
+            ActiveMethod::Linearized
+        } else {
+            ActiveMethod::Radau
+        };
+        let code = r.u8("auto: reason")?;
+        let reason = SwitchReason::from_code(code)
+            .ok_or_else(|| format!("corrupt FMU state: auto switch reason {code}"))?;
+        Ok(AutoState {
+            active,
+            reason,
+            switches: r.u64("auto: switches")?,
+            refresh_interval: r.f64("auto: refresh interval")?,
+            last_linearization: r.f64("auto: last linearisation")?,
+            radau_rate: r.f64("auto: radau rate")?,
+            settle_t: r.f64("auto: settle time")?,
+            settle_q: r.f64s("auto: settle configuration")?,
+        })
+    }
 }
 
 impl AutoState {

@@ -20,6 +20,7 @@ use crate::error::{Error, Result, require_field};
 use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
 use serde::{Deserialize, Serialize};
+use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
 /// Relative tolerance of the check of `currentCommunicationPoint` against the time.
 pub const TIME_TOLERANCE: f64 = 1e-9;
@@ -184,6 +185,48 @@ pub struct Snapshot {
     pub auto: Option<AutoState>,
 }
 
+/// FMU-state bytes of a snapshot; [`Snapshot::validate`] checks it against the model.
+impl StateBytes for Snapshot {
+    fn write(&self, w: &mut ByteWriter) {
+        let st = &self.state;
+        w.f64(st.t);
+        w.f64s(&st.y);
+        for x in &self.inputs {
+            w.f64(*x);
+        }
+        self.integrator.write(w);
+        self.linearized.write(w);
+        for x in &self.command {
+            w.f64(*x);
+        }
+        w.bool(self.tracking);
+        self.auto.write(w);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        let s = Snapshot {
+            state: MachineState {
+                t: r.f64("time")?,
+                y: r.f64s("integration variables")?,
+            },
+            inputs: r.f64_array::<9>("snapshot inputs")?,
+            integrator: RadauMemory::read(r)?,
+            linearized: Option::<LinearState>::read(r)?,
+            command: r.f64_array::<COMMAND_VALUES>("commanded motion")?,
+            tracking: r.bool("tracking")?,
+            auto: Option::<AutoState>::read(r)?,
+        };
+        if let Some(a) = &s.auto
+            && (a.active == ActiveMethod::Linearized) != s.linearized.is_some()
+        {
+            return Err(
+                "corrupt FMU state: auto's active method and the linearized state disagree".into(),
+            );
+        }
+        Ok(s)
+    }
+}
+
 impl Snapshot {
     /// Checks a snapshot against the model it is restored into: every length, every
     /// value finite, the linearized method's parts of the plant's sizes (the integrator memory is checked by [`Radau5::restore`]).
@@ -213,6 +256,23 @@ pub struct LinearState {
     pub energy: EnergyModel,
     /// The stepper's linearisation count the energy model belongs to.
     pub energy_of: u64,
+}
+
+/// FMU-state bytes of the linearized method's state (format version 2).
+impl StateBytes for LinearState {
+    fn write(&self, w: &mut ByteWriter) {
+        self.stepper.write(w);
+        self.energy.write(w);
+        w.u64(self.energy_of);
+    }
+
+    fn read(r: &mut ByteReader) -> ReadResult<Self> {
+        Ok(LinearState {
+            stepper: LinearizedStepper::read(r)?,
+            energy: EnergyModel::read(r)?,
+            energy_of: r.u64("energy model count")?,
+        })
+    }
 }
 
 /// A machine that steps in time.
