@@ -44,6 +44,13 @@ def impulse_signal(stop=0.05, start=PULSE_START, width=PULSE_WIDTH, force=PULSE_
     return np.array(rows, dtype=[("time", float)] + [(n, float) for n in INPUTS + COMMANDS])
 
 
+def pulse(t, start=PULSE_START, width=PULSE_WIDTH, force=PULSE_FORCE):
+    """The paper's impulse on F_tool over the communication step starting at t: the
+    right-hand value at a discontinuity, as fmpy applies an input table."""
+    on = start - 1e-12 <= t < start + width - 1e-12
+    return force if on else (0.0, 0.0, 0.0)
+
+
 def require_fmu():
     if not FMU.exists():
         raise FileNotFoundError(

@@ -5,16 +5,10 @@ fmpy. ecos once warned "No variable named 'solver.method' of type int registered
 ran radau (the choices were Enumerations then)."""
 import ecospy
 
-from pkmfmu import FMU, Driver, PULSE_FORCE, PULSE_START, PULSE_WIDTH, require_fmu
+from pkmfmu import FMU, Driver, pulse, require_fmu
 
 MILLING = FMU.with_name("MillingForce.fmu")
 STEP, STOP = 1e-5, 0.02
-
-
-def pulse(t):
-    """The paper's impulse over the step starting at t (the rule of fmpy's input table)."""
-    on = PULSE_START - 1e-12 <= t < PULSE_START + PULSE_WIDTH - 1e-12
-    return PULSE_FORCE if on else (0.0, 0.0, 0.0)
 
 
 def ecos_simulation(models, params):

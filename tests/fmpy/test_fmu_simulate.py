@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import fmpy
 
-from pkmfmu import (TOOL_DR, TOOL_R, Driver, grid, impulse_signal, pkm, read_csv,
+from pkmfmu import (TOOL_DR, TOOL_R, Driver, grid, impulse_signal, pkm, pulse, read_csv,
                     require_fmu, run_points, tmpdir)
 
 
@@ -35,11 +35,6 @@ def test_impulse_through_fmpy_matches_pkm_simulate():
     assert worst <= 1e-9
     # The pulse really excites the links (about 0.26 um peak to peak in x).
     assert np.ptp(r[TOOL_DR[0]]) > 1e-7
-
-
-def pulse(t):
-    on = 0.01 - 1e-12 <= t < 0.0101 - 1e-12
-    return (1.0, 1.0, 10.0) if on else (0.0, 0.0, 0.0)
 
 
 METHODS = pytest.mark.parametrize("method", [1, 2, 3], ids=["radau", "linearized", "auto"])

@@ -7,15 +7,11 @@ import numpy as np
 import pytest
 from fmpy.fmi1 import FMICallException
 
-from pkmfmu import Driver, grid, require_fmu, run_points
+from pkmfmu import Driver, grid, pulse, require_fmu, run_points
 from fmpy import read_model_description
 
 OUTPUTS = [v.name for v in read_model_description(str(require_fmu())).modelVariables
            if v.causality == "output"]
-
-
-def pulse(t):
-    return (1.0, 1.0, 10.0) if 0.01 - 1e-12 <= t < 0.0101 - 1e-12 else (0.0, 0.0, 0.0)
 
 
 def steps(t1, t2, h=1e-5):
