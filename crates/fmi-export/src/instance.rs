@@ -667,14 +667,19 @@ impl<M: CoSimModel> Instance<M> {
             }
             // The model's own check first (its message is the more specific), then the
             // min/max of the XML for every Real and Integer.
-            let shown = match value {
-                Value::Real(x) => Some((*x, format!("{x:e}"))),
-                Value::Integer(i) => Some((f64::from(*i), i.to_string())),
+            let number = match value {
+                Value::Real(x) => Some(*x),
+                Value::Integer(i) => Some(f64::from(*i)),
                 _ => None,
             };
-            if let Some((x, text)) = shown
+            if let Some(x) = number
                 && (v.min.is_some_and(|lo| x < lo) || v.max.is_some_and(|hi| x > hi))
             {
+                // Formatted only for the message: fmi2SetReal is on every step's path.
+                let text = match value {
+                    Value::Integer(i) => i.to_string(),
+                    _ => format!("{x:e}"),
+                };
                 let bound =
                     |b: Option<f64>, inf: &str| b.map_or(inf.to_string(), |b| b.to_string());
                 return Err(self.error(
