@@ -470,17 +470,18 @@ impl PkmFlex {
     }
 
     /// The outputs at the current time and inputs (computed once per change).
-    fn current_outputs(&mut self) -> Result<Outputs, String> {
-        if let Some(o) = self.core.outputs {
-            return Ok(o);
-        }
-        let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
-        let sim = &mut self.built()?.sim;
-        sim.set_inputs(l).map_err(msg)?;
-        sim.set_command(c).map_err(msg)?;
-        let o = sim.outputs().map_err(msg)?;
-        self.core.outputs = Some(o);
-        Ok(o)
+    fn current_outputs(&mut self) -> Result<&Outputs, String> {
+        let o = match self.core.outputs.take() {
+            Some(o) => o,
+            None => {
+                let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
+                let sim = &mut self.built()?.sim;
+                sim.set_inputs(l).map_err(msg)?;
+                sim.set_command(c).map_err(msg)?;
+                sim.outputs().map_err(msg)?
+            }
+        };
+        Ok(self.core.outputs.insert(o))
     }
 }
 
@@ -622,11 +623,13 @@ impl CoSimModel for PkmFlex {
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String> {
         // The inputs at the end of the step stay inside their min/max (nothing moves else).
-        for v in VARIABLES.iter().filter(|v| v.causality == Causality::Input) {
-            if let Some(k) = input_index(v.var)
-                && self.core.derivatives[k] != 0.0
-            {
-                check_ramp(v, self.core.inputs[k], self.core.derivatives[k], h)?;
+        if self.core.derivatives.iter().any(|d| *d != 0.0) {
+            for v in VARIABLES.iter().filter(|v| v.causality == Causality::Input) {
+                if let Some(k) = input_index(v.var)
+                    && self.core.derivatives[k] != 0.0
+                {
+                    check_ramp(v, self.core.inputs[k], self.core.derivatives[k], h)?;
+                }
             }
         }
         let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
@@ -649,6 +652,16 @@ impl CoSimModel for PkmFlex {
         self.events = events;
         self.last_stats = stats;
         Ok(())
+    }
+
+    /// Every Real output: the 36 values of [`Outputs`], `tool.r_command` and
+    /// `tool.deviation` (its difference with `tool.r`), computed once.
+    fn outputs_finite(&mut self) -> Result<bool, String> {
+        let command = self.commanded_tool()?;
+        let o = self.current_outputs()?;
+        let deviation_finite = (0..3).all(|i| (o.tool_r[i] - command[i]).is_finite());
+        let finite = |v: &[f64]| v.iter().fold(true, |all, x| all & x.is_finite());
+        Ok(finite(&o.to_array()) && finite(&command) && deviation_finite)
     }
 
     fn step_summary(&self, t: f64, h: f64) -> String {
@@ -1036,7 +1049,7 @@ mod tests {
             ),
         ] {
             let mut m = running(&[RADAU, params], 1);
-            let before = m.current_outputs().unwrap();
+            let before = *m.current_outputs().unwrap();
             let clock = std::time::Instant::now();
             let e = m.do_step(1e-4, 1e300).unwrap_err();
             assert!(e.contains(what), "{e}");
@@ -1121,6 +1134,26 @@ mod tests {
             .unwrap();
         assert_eq!(inst.do_step(1e-4, 1e-4), Err(FMI2_ERROR));
         assert_eq!(inst.mode(), Mode::Error);
+    }
+
+    #[test]
+    fn the_fast_output_check_covers_every_real_output() {
+        // 36 values of Outputs + tool.r_command + tool.deviation: every Real output.
+        let real_outputs = VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output && v.ty == VarType::Real)
+            .count();
+        assert_eq!(real_outputs, OUTPUT_VALUES + 6);
+        let mut m = running(&[], 3);
+        assert_eq!(m.outputs_finite(), Ok(true));
+        for k in 0..OUTPUT_VALUES {
+            let mut a = m.current_outputs().unwrap().to_array();
+            a[k] = f64::INFINITY;
+            m.core.outputs = Some(Outputs::from_array(&a));
+            assert_eq!(m.outputs_finite(), Ok(false), "output value {k}");
+            m.core.outputs = None;
+        }
+        assert_eq!(m.outputs_finite(), Ok(true));
     }
 
     #[test]

@@ -118,6 +118,13 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
     fn exit_initialization(&mut self) -> Result<String, String>;
     /// `fmi2DoStep`; on failure the state is unchanged.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String>;
+    /// Whether every Real output is finite, by a check cheaper than reading each output
+    /// by name: `Ok(true)` when all are, `Ok(false)` when one is not or when the model
+    /// has no such check (the default), and the generic layer then reads every output by
+    /// name to name the one that is not. Called after every `fmi2DoStep`.
+    fn outputs_finite(&mut self) -> Result<bool, String> {
+        Ok(false)
+    }
     /// What the last step did, for logAll (only formatted when logAll is on).
     fn step_summary(&self, t: f64, h: f64) -> String {
         format!("fmi2DoStep({t}, {h})")
@@ -856,6 +863,9 @@ impl<M: CoSimModel> Instance<M> {
     /// be read and is finite, so that fmi2OK never comes with a NaN or infinite output
     /// (the model should have refused earlier; this catches what it did not).
     fn finite_outputs(&mut self) -> Result<(), String> {
+        if self.model.outputs_finite()? {
+            return Ok(());
+        }
         for v in M::DESCRIPTION.variables {
             if v.causality != Causality::Output || v.ty != VarType::Real {
                 continue;

@@ -8,8 +8,8 @@
 use crate::instance::{Category, CoSimModel, Instance, log_with};
 use crate::types::*;
 use std::any::Any;
-use std::collections::HashMap;
-use std::ffi::CString;
+use std::collections::BTreeMap;
+use std::ffi::CStr;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 
@@ -18,20 +18,21 @@ use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 struct Entry {
     instance: Arc<dyn Any + Send + Sync>,
     callbacks: fmi2CallbackFunctions,
-    name: CString,
+    name: Arc<CStr>,
 }
 
 // SAFETY: the callbacks are the importer's function pointers and its opaque environment
 // pointer, which FMI 2.0 lets the FMU call from whatever thread the importer calls it on.
 unsafe impl Send for Entry {}
 
-static LIVE: Mutex<Option<HashMap<usize, Entry>>> = Mutex::new(None);
+// An ordered map: a lookup on every call compares a few keys and hashes nothing.
+static LIVE: Mutex<Option<BTreeMap<usize, Entry>>> = Mutex::new(None);
 
 /// Handle values: multiples of 16 from 16 on (they look like aligned pointers to
 /// importers that print them), never reused within a process.
 static NEXT: AtomicUsize = AtomicUsize::new(1);
 
-fn live() -> MutexGuard<'static, Option<HashMap<usize, Entry>>> {
+fn live() -> MutexGuard<'static, Option<BTreeMap<usize, Entry>>> {
     LIVE.lock().unwrap_or_else(|p| p.into_inner())
 }
 
@@ -40,10 +41,10 @@ pub fn insert<M: CoSimModel>(inst: Instance<M>) -> fmi2Component {
     let id = NEXT.fetch_add(1, Ordering::Relaxed) << 4;
     let entry = Entry {
         callbacks: inst.callbacks(),
-        name: inst.name().to_owned(),
+        name: Arc::from(inst.name()),
         instance: Arc::new(Mutex::new(inst)),
     };
-    live().get_or_insert_with(HashMap::new).insert(id, entry);
+    live().get_or_insert_with(BTreeMap::new).insert(id, entry);
     id as fmi2Component
 }
 
@@ -53,7 +54,7 @@ pub fn insert<M: CoSimModel>(inst: Instance<M>) -> fmi2Component {
 pub fn remove(c: fmi2Component) -> bool {
     let mut g = live();
     let removed = g.as_mut().and_then(|m| m.remove(&(c as usize))).is_some();
-    if g.as_ref().is_some_and(HashMap::is_empty) {
+    if g.as_ref().is_some_and(BTreeMap::is_empty) {
         *g = None;
     }
     removed
@@ -105,7 +106,7 @@ pub fn with_instance<M: CoSimModel, R>(
 
 /// Number of live instances of any model (for tests of the registry).
 pub fn live_count() -> usize {
-    live().as_ref().map_or(0, HashMap::len)
+    live().as_ref().map_or(0, BTreeMap::len)
 }
 
 /// A new token for an FMU state (same counter as the instance handles: never reused,

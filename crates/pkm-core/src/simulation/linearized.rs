@@ -22,6 +22,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, Result, require_field};
+use crate::numerics::dense;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
@@ -536,28 +537,27 @@ impl LinearizedStepper {
             (Some(l), Some(p)) => (l, p),
             _ => return Err(Error::Integrator("linearized: no propagator".into())),
         };
-        // z_{k+1} = Φ z_k + Γ₁ g + Γ₂ ġ, column by column over contiguous memory.
-        let mut next = std::mem::take(&mut self.scratch);
-        next.clear();
-        next.resize(n, 0.0);
-        for (c, col) in p.phi.chunks_exact(n).enumerate() {
-            let zc = y[c] - lin.y[c];
-            if zc != 0.0 {
-                next.iter_mut().zip(col).for_each(|(a, b)| *a += b * zc);
-            }
-        }
-        for j in 0..=m {
-            let (gj, gdj) = if j < m { (w[j], w_dot[j]) } else { (1.0, 0.0) };
-            let g1 = &p.gamma1[n * j..n * j + n];
-            let g2 = &p.gamma2[n * j..n * j + n];
-            for ((a, b1), b2) in next.iter_mut().zip(g1).zip(g2) {
-                *a += b1 * gj + b2 * gdj;
-            }
-        }
-        for ((yi, zi), ys) in y.iter_mut().zip(&next).zip(&lin.y) {
+        // z_{k+1} = Φ z_k + Γ₁ g + Γ₂ ġ with g = (w, 1), ġ = (ẇ, 0); one scratch holds
+        // z_{k+1}, z_k, g and ġ.
+        let mut scratch = std::mem::take(&mut self.scratch);
+        scratch.clear();
+        scratch.resize(2 * n + 2 * (m + 1), 0.0);
+        let (next, rest) = scratch.split_at_mut(n);
+        let (z, rest) = rest.split_at_mut(n);
+        let (g, g_dot) = rest.split_at_mut(m + 1);
+        z.iter_mut()
+            .zip(y.iter().zip(&lin.y))
+            .for_each(|(zi, (a, b))| *zi = a - b);
+        g[..m].copy_from_slice(w);
+        g[m] = 1.0;
+        g_dot[..m].copy_from_slice(w_dot);
+        dense::add_matrix_vector(next, &p.phi, z);
+        dense::add_matrix_vector(next, &p.gamma1, g);
+        dense::add_matrix_vector(next, &p.gamma2, g_dot);
+        for ((yi, zi), ys) in y.iter_mut().zip(next.iter()).zip(&lin.y) {
             *yi = ys + zi;
         }
-        self.scratch = next;
+        self.scratch = scratch;
         if y.iter().any(|v| !v.is_finite()) {
             return Err(Error::Integrator("linearized: non-finite state".into()));
         }
@@ -628,22 +628,25 @@ impl LinearizedStepper {
             .lin
             .as_ref()
             .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
-        let no = out.len();
         out.copy_from_slice(&lin.o);
-        let columns = lin
-            .o_y
-            .chunks_exact(no)
-            .zip(y.iter().zip(&lin.y).map(|(a, b)| a - b))
-            .chain(
-                lin.o_w
-                    .chunks_exact(no)
-                    .zip(w.iter().zip(&lin.w).map(|(a, b)| a - b)),
-            );
-        for (col, d) in columns {
-            if d != 0.0 {
-                out.iter_mut().zip(col).for_each(|(o, c)| *o += c * d);
-            }
-        }
+        // y − y* and w − w* on the stack for the machine's sizes (≤ 128 together).
+        let columns = y.len() + w.len();
+        let (mut stack, mut heap) = ([0.0; 128], Vec::new());
+        let d = if columns <= stack.len() {
+            &mut stack[..columns]
+        } else {
+            heap.resize(columns, 0.0);
+            &mut heap[..]
+        };
+        let (dy, dw) = d.split_at_mut(y.len());
+        dy.iter_mut()
+            .zip(y.iter().zip(&lin.y))
+            .for_each(|(di, (a, b))| *di = a - b);
+        dw.iter_mut()
+            .zip(w.iter().zip(&lin.w))
+            .for_each(|(di, (a, b))| *di = a - b);
+        dense::add_matrix_vector(out, &lin.o_y, dy);
+        dense::add_matrix_vector(out, &lin.o_w, dw);
         Ok(())
     }
 

@@ -9,6 +9,7 @@ use crate::dynamics::model::{Loads, MachineModel, Workspace};
 use crate::dynamics::servo::ServoTarget;
 use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
+use crate::numerics::dense;
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
@@ -37,6 +38,39 @@ pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
 /// Inputs of the plant: the nine loads, with a commanded motion also the setpoints.
 pub fn input_count(tracking: bool) -> usize {
     if tracking { TRACKING_INPUTS } else { 9 }
+}
+
+/// An input vector w of the plant on the stack (no allocation in a step): the nine
+/// loads, then with a commanded motion q_ref − q0 and q̇_ref.
+#[derive(Debug, Clone, Copy)]
+pub struct PlantInputs {
+    values: [f64; TRACKING_INPUTS],
+    len: usize,
+}
+
+impl PlantInputs {
+    /// The nine loads alone.
+    pub fn loads(loads: &Loads) -> Self {
+        let mut values = [0.0; TRACKING_INPUTS];
+        values[..9].copy_from_slice(&loads.to_array());
+        PlantInputs { values, len: 9 }
+    }
+
+    /// The loads followed by the setpoints q_ref − q0 and q̇_ref.
+    pub fn with_setpoints(loads: &Loads, dq: &[f64; ACTUATED], qd: &[f64; ACTUATED]) -> Self {
+        let mut w = Self::loads(loads);
+        w.values[9..9 + ACTUATED].copy_from_slice(dq);
+        w.values[9 + ACTUATED..].copy_from_slice(qd);
+        w.len = TRACKING_INPUTS;
+        w
+    }
+}
+
+impl std::ops::Deref for PlantInputs {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.values[..self.len]
+    }
 }
 
 impl<'a> MachinePlant<'a> {
@@ -227,21 +261,19 @@ impl EnergyModel {
         require_field("energy.V*", &[self.potential], 1)
     }
 
-    /// (kinetic, potential) at (q, u).
+    /// (kinetic, potential) at (q, u): ½ uᵀ M* u and V* − f*ᵀ Δq + ½ Δqᵀ K* Δq with
+    /// Δq = q − q*.
     pub fn energies(&self, q: &[f64], u: &[f64]) -> (f64, f64) {
         let n = q.len();
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        let mut dq = [0.0; 6 + 6 * 2 * crate::link::shape_set::MAX_MODES];
+        const MAX: usize = 6 + 6 * 2 * crate::link::shape_set::MAX_MODES;
+        let (mut dq, mut scratch) = ([0.0; MAX], [0.0; MAX]);
         let dq = &mut dq[..n];
         dq.iter_mut()
             .zip(q.iter().zip(&self.q))
             .for_each(|(d, (a, b))| *d = a - b);
-        let (mut ke, mut pe2) = (0.0, 0.0);
-        for c in 0..n {
-            ke += u[c] * dot(&self.mass[n * c..n * c + n], u);
-            pe2 += dq[c] * dot(&self.stiffness[n * c..n * c + n], dq);
-        }
-        let linear = dot(&self.force, dq);
+        let ke = dense::quadratic_form(&self.mass, u, &mut scratch);
+        let pe2 = dense::quadratic_form(&self.stiffness, dq, &mut scratch);
+        let linear: f64 = self.force.iter().zip(dq.iter()).map(|(f, d)| f * d).sum();
         (0.5 * ke, self.potential - linear + 0.5 * pe2)
     }
 }

@@ -9,7 +9,7 @@
 
 use super::auto::{ActiveMethod, AutoState, SwitchReason, linearization_cost};
 use super::linearized::{LinearizedOptions, LinearizedStepper, RangeWarning};
-use super::machine_plant::{EnergyModel, MachinePlant, input_count};
+use super::machine_plant::{EnergyModel, MachinePlant, PlantInputs, input_count};
 use super::ode::MachineOde;
 use super::outputs::KINEMATIC_OUTPUTS;
 use super::outputs::Outputs;
@@ -141,7 +141,7 @@ impl InputSignal {
 
 /// Everything that evolves: time and integration variables (the dependent coordinates
 /// are a function of them, `mechanism::anchors`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct MachineState {
     /// Time (s).
     pub t: f64,
@@ -293,6 +293,8 @@ pub struct Simulator {
     reference: Reference,
     command: CommandSignal,
     tracking: bool,
+    /// Scratch of the linearized step: the state at its start (never read otherwise).
+    backup: MachineState,
 }
 
 impl Simulator {
@@ -324,6 +326,10 @@ impl Simulator {
             dep,
             model,
             integrator,
+            backup: MachineState {
+                t: t0,
+                y: y.clone(),
+            },
             state: MachineState { t: t0, y },
             inputs: InputSignal {
                 t_ref: t0,
@@ -396,19 +402,25 @@ impl Simulator {
 
     /// The inputs of the linearized plant at t: the loads, then (with a commanded motion)
     /// q_ref − q0 and q̇_ref.
-    fn plant_inputs(&mut self, t: f64) -> Result<Vec<f64>> {
-        let mut w = self.inputs.at(t).to_array().to_vec();
-        if let Some((dq, qd)) = self.reference_at(t)? {
-            w.extend_from_slice(&dq);
-            w.extend_from_slice(&qd);
-        }
-        Ok(w)
+    fn plant_inputs(&mut self, t: f64) -> Result<PlantInputs> {
+        let loads = self.inputs.at(t);
+        Ok(match self.reference_at(t)? {
+            Some((dq, qd)) => PlantInputs::with_setpoints(&loads, &dq, &qd),
+            None => PlantInputs::loads(&loads),
+        })
     }
 
     /// Sets the commanded motion (at the current time): offsets of the tool position and
     /// of the joint setpoints; their derivatives are reset to zero. A setpoint outside
     /// the workspace is refused (error, nothing changed).
     pub fn set_command(&mut self, command: Command) -> Result<()> {
+        // The command it holds already (checked when it was set): nothing to do.
+        if command == self.command.value
+            && self.command.derivative.is_zero()
+            && self.command.t_ref == self.state.t
+        {
+            return Ok(());
+        }
         command.validate()?;
         self.reference
             .joints(&self.model, &command, &Command::default())?;
@@ -802,10 +814,13 @@ impl Simulator {
         h: f64,
         ends: Option<SetpointEnds>,
     ) -> Result<StepStats> {
-        let before = self.state.clone();
+        // The state at the start, for a failed step, in a buffer kept between steps.
+        let mut before = std::mem::take(&mut self.backup);
+        before.clone_from(&self.state);
         let result = self.linear_step(h, ends, true);
         match result {
             Ok(_) => {
+                self.backup = before;
                 self.end_step(t_comm + h);
                 Ok(StepStats {
                     steps: 1,
@@ -829,15 +844,20 @@ impl Simulator {
         warn: bool,
     ) -> Result<Option<RangeWarning>> {
         let lin = self.linear.as_mut().expect("linearized method");
-        let mut w = self.inputs.value.to_array().to_vec();
-        let mut wd = self.inputs.derivative.to_array().to_vec();
+        let (value, derivative) = (&self.inputs.value, &self.inputs.derivative);
         // The setpoints as inputs, ramped linearly between their values at both ends.
-        if let Some(((dq0, qd0), (dq1, qd1))) = ends {
-            w.extend_from_slice(&dq0);
-            w.extend_from_slice(&qd0);
-            wd.extend(dq1.iter().zip(&dq0).map(|(b, a)| (b - a) / h));
-            wd.extend(qd1.iter().zip(&qd0).map(|(b, a)| (b - a) / h));
-        }
+        let (w, wd) = match ends {
+            Some(((dq0, qd0), (dq1, qd1))) => {
+                let slope = |b: [f64; ACTUATED], a: [f64; ACTUATED]| {
+                    std::array::from_fn(|k| (b[k] - a[k]) / h)
+                };
+                (
+                    PlantInputs::with_setpoints(value, &dq0, &qd0),
+                    PlantInputs::with_setpoints(derivative, &slope(dq1, dq0), &slope(qd1, qd0)),
+                )
+            }
+            None => (PlantInputs::loads(value), PlantInputs::loads(derivative)),
+        };
         let y = &mut self.state.y;
         let reference = self.tracking.then_some(&self.reference);
         let warning = with_plant(&self.model, &mut self.ws, reference, |plant| {
@@ -910,15 +930,23 @@ impl Simulator {
     /// All outputs of FMU.md at the current time (with the linearized method: its
     /// affine output map and quadratic energies).
     pub fn outputs(&mut self) -> Result<Outputs> {
-        let (q, u) = self.coordinates();
         let t = self.state.t;
         let w = self.plant_inputs(t)?;
         if let Some(lin) = &self.linear {
             let mut v = [0.0; KINEMATIC_OUTPUTS];
             lin.stepper.outputs(&self.state.y, &w, &mut v)?;
-            let (ke, pe) = lin.energy.energies(&q, &u);
+            // q = y[..n] + (q0, 0) on the stack.
+            let n = self.model.dofs();
+            let mut q = [0.0; 6 + 6 * 2 * crate::link::shape_set::MAX_MODES];
+            let q = &mut q[..n];
+            q.copy_from_slice(&self.state.y[..n]);
+            q.iter_mut()
+                .zip(&self.model.params.q0)
+                .for_each(|(qk, q0)| *qk += q0);
+            let (ke, pe) = lin.energy.energies(q, &self.state.y[n..]);
             return Ok(Outputs::from_kinematic(&v, ke, pe));
         }
+        let (q, u) = self.coordinates();
         let n = self.model.dofs();
         let mut u_dot = vec![0.0; n];
         let loads = self.inputs.at(self.state.t);

@@ -127,16 +127,31 @@ pub fn plot_tooltip_cmd(mut args: Args) -> Result<String> {
     Ok(format!("wrote {}\n", out.display()))
 }
 
-/// `pkm bench-fmu [--stop S] [--repeat N]`: the cost of `fmi2DoStep` through the C API
-/// (the exported functions, called as an importer would) at h = 1e-5 and 1e-4, running
-/// the paper's impulse from t = 0 to `stop` (default 0.02 s), best of `repeat` (3).
+/// `pkm bench-fmu [--stop S] [--repeat N] [--method radau|linearized|auto|all]`: the cost
+/// of `fmi2DoStep` through the C API (the exported functions, called as an importer
+/// would) at h = 1e-5 and 1e-4, running the paper's impulse from t = 0 to `stop`
+/// (default 0.02 s), best of `repeat` (3), for one solver method or all (default).
 pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     use pkm_flex::fmi::api::*;
     use pkm_flex::fmi::types::*;
     use pkm_flex::fmi::variables::by_name;
     let stop = args.take_f64("--stop")?.unwrap_or(0.02);
     let repeat = args.take::<usize>("--repeat")?.unwrap_or(3).max(1);
+    let only = args
+        .take::<String>("--method")?
+        .unwrap_or_else(|| "all".into());
     args.finish()?;
+    let methods: Vec<(i32, &str)> = [(1, "radau"), (2, "linearized"), (3, "auto")]
+        .into_iter()
+        .filter(|(_, name)| only == "all" || only == *name)
+        .collect();
+    if methods.is_empty() {
+        return Err(Error::parameter(
+            "--method",
+            only,
+            "must be radau, linearized, auto or all",
+        ));
+    }
     let vr = |n: &str| by_name(n).map(|v| v.value_reference).expect("variable");
     let tool = [vr("F_tool[1]"), vr("F_tool[2]"), vr("F_tool[3]")];
     let dr = [vr("tool.dr[1]"), vr("tool.dr[2]"), vr("tool.dr[3]")];
@@ -156,7 +171,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     );
     let method_vr = vr("solver.method");
     let impulse = ImpulseExperiment::default();
-    for (method, method_name) in [(1, "radau"), (2, "linearized"), (3, "auto")] {
+    for (method, method_name) in methods {
         for h in [1e-5, 1e-4] {
             let n = (stop / h).round() as usize;
             let mut best = (f64::INFINITY, f64::INFINITY);
