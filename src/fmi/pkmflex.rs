@@ -471,17 +471,17 @@ impl PkmFlex {
 
     /// The outputs at the current time and inputs (computed once per change).
     fn current_outputs(&mut self) -> Result<&Outputs, String> {
-        let o = match self.core.outputs.take() {
-            Some(o) => o,
-            None => {
-                let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
-                let sim = &mut self.built()?.sim;
-                sim.set_inputs(l).map_err(msg)?;
-                sim.set_command(c).map_err(msg)?;
-                sim.outputs().map_err(msg)?
-            }
-        };
-        Ok(self.core.outputs.insert(o))
+        if self.core.outputs.is_none() {
+            let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
+            let sim = &mut self.built()?.sim;
+            sim.set_inputs(l).map_err(msg)?;
+            sim.set_command(c).map_err(msg)?;
+            self.core.outputs = Some(sim.outputs().map_err(msg)?);
+        }
+        self.core
+            .outputs
+            .as_ref()
+            .ok_or_else(|| "the outputs are not computed".to_string())
     }
 }
 
