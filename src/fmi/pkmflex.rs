@@ -654,16 +654,6 @@ impl CoSimModel for PkmFlex {
         Ok(())
     }
 
-    /// Every Real output: the 36 values of [`Outputs`], `tool.r_command` and
-    /// `tool.deviation` (its difference with `tool.r`), computed once.
-    fn outputs_finite(&mut self) -> Result<bool, String> {
-        let command = self.commanded_tool()?;
-        let o = self.current_outputs()?;
-        let deviation_finite = (0..3).all(|i| (o.tool_r[i] - command[i]).is_finite());
-        let finite = |v: &[f64]| v.iter().fold(true, |all, x| all & x.is_finite());
-        Ok(finite(&o.to_array()) && finite(&command) && deviation_finite)
-    }
-
     fn step_summary(&self, t: f64, h: f64) -> String {
         let stats = &self.last_stats;
         format!(
@@ -1094,7 +1084,7 @@ mod tests {
     }
 
     #[test]
-    fn a_non_finite_output_after_a_step_is_an_error_of_the_generic_layer() {
+    fn a_non_finite_output_is_refused_where_it_is_read_naming_it() {
         use fmi_export::instance::{Instance, Mode};
         use fmi_export::types::{FMI2_ERROR, fmi2CallbackFunctions};
         let callbacks = fmi2CallbackFunctions {
@@ -1132,28 +1122,17 @@ mod tests {
         m.set_state(&s).unwrap();
         m.set(by_name("F_tool[1]").unwrap(), Value::Real(100.0))
             .unwrap();
-        assert_eq!(inst.do_step(1e-4, 1e-4), Err(FMI2_ERROR));
-        assert_eq!(inst.mode(), Mode::Error);
-    }
-
-    #[test]
-    fn the_fast_output_check_covers_every_real_output() {
-        // 36 values of Outputs + tool.r_command + tool.deviation: every Real output.
-        let real_outputs = VARIABLES
-            .iter()
-            .filter(|v| v.causality == Causality::Output && v.ty == VarType::Real)
-            .count();
-        assert_eq!(real_outputs, OUTPUT_VALUES + 6);
-        let mut m = running(&[], 3);
-        assert_eq!(m.outputs_finite(), Ok(true));
-        for k in 0..OUTPUT_VALUES {
-            let mut a = m.current_outputs().unwrap().to_array();
-            a[k] = f64::INFINITY;
-            m.core.outputs = Some(Outputs::from_array(&a));
-            assert_eq!(m.outputs_finite(), Ok(false), "output value {k}");
-            m.core.outputs = None;
-        }
-        assert_eq!(m.outputs_finite(), Ok(true));
+        // The step itself is fine (the state stays finite); the energy cannot be handed
+        // out: fmi2Error naming it, and nothing changes (the instance stays usable).
+        inst.do_step(1e-4, 1e-4).unwrap();
+        let read = |inst: &mut Instance<PkmFlex>, name: &str| {
+            let vr = by_name(name).unwrap().value_reference;
+            inst.get("fmi2GetReal", &[vr], &[VarType::Real])
+        };
+        assert_eq!(read(&mut inst, "energy.potential"), Err(FMI2_ERROR));
+        assert_eq!(inst.mode(), Mode::StepComplete);
+        let r = read(&mut inst, "tool.dr[1]").unwrap();
+        assert!(matches!(r[..], [Value::Real(x)] if x.is_finite()), "{r:?}");
     }
 
     #[test]

@@ -23,9 +23,9 @@ Invariants checked after every call (a violation is a *finding*):
   restored or bytes that cannot be read. Compared before/after: every readable Real
   (outputs, inputs, parameters), fmi2LastSuccessfulTime, and (for every call that is
   not a getter) the serialized FMU state byte for byte;
-- a `fmi2DoStep` with valid arguments that returns fmi2Error (a non-finite output after
-  the step) puts the instance into the error state, which the serialized state's header
-  must show;
+- a `fmi2DoStep` with valid arguments that returns fmi2Error (a model that fails
+  without a discard) puts the instance into the error state, which the serialized
+  state's header must show;
 - a *model failure* of `fmi2DoStep` is fmi2Discard: the instance is then in the state
   "step failed", fmi2LastSuccessfulTime is unchanged and the outputs are those at the
   start of the step (relative 1e-9: re-evaluation may differ in round-off)
@@ -557,8 +557,8 @@ class Sequence:
         if not legal and s != ERROR:
             self.finding("illegal-accepted", name,
                          f"{desc} in state {MODE_NAMES[mode0]} returned {s}")
-        # fmi2Error of a legal fmi2DoStep with valid arguments is a model failure (a
-        # non-finite output after the step): the instance is then in the error state.
+        # fmi2Error of a legal fmi2DoStep with valid arguments is a model failure: the
+        # instance is then in the error state.
         step_error = name == "fmi2DoStep" and legal and not expect_refusal
         refusal = s == ERROR and name != "fmi2ExitInitializationMode" and not step_error
         if s in (OK, WARNING) and on_result is not None and legal:

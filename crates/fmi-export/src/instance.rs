@@ -73,6 +73,16 @@ impl From<crate::description::Start> for Value {
     }
 }
 
+/// The message for a non-finite value handed out: `output tool.a[1] = NaN is not
+/// finite`.
+fn not_finite<V>(v: &Variable<V>, what: &str, x: f64) -> String {
+    let kind = match v.causality {
+        Causality::Output => "output ",
+        _ => "",
+    };
+    format!("{what}{kind}{} = {x:e} is not finite", v.name)
+}
+
 /// The model behind an instance. Errors are messages naming the variable and value.
 pub trait CoSimModel: Sized + Clone + Send + 'static {
     /// The enum with one variant per variable, generated from the XML.
@@ -118,13 +128,6 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
     fn exit_initialization(&mut self) -> Result<String, String>;
     /// `fmi2DoStep`; on failure the state is unchanged.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), String>;
-    /// Whether every Real output is finite, by a check cheaper than reading each output
-    /// by name: `Ok(true)` when all are, `Ok(false)` when one is not or when the model
-    /// has no such check (the default), and the generic layer then reads every output by
-    /// name to name the one that is not. Called after every `fmi2DoStep`.
-    fn outputs_finite(&mut self) -> Result<bool, String> {
-        Ok(false)
-    }
     /// What the last step did, for logAll (only formatted when logAll is on).
     fn step_summary(&self, t: f64, h: f64) -> String {
         format!("fmi2DoStep({t}, {h})")
@@ -631,6 +634,9 @@ impl<M: CoSimModel> Instance<M> {
             let v = self.lookup(func, vr)?;
             self.check_type(func, v, types)?;
             match self.model.get(v) {
+                Ok(Value::Real(x)) if !x.is_finite() => {
+                    return Err(self.error(func, not_finite(v, "", x)));
+                }
                 Ok(x) => out.push(x),
                 Err(e) => return Err(self.error(func, e)),
             }
@@ -793,6 +799,10 @@ impl<M: CoSimModel> Instance<M> {
                 ));
             }
             match self.model.output_derivative(v, order) {
+                Ok(x) if !x.is_finite() => {
+                    let what = format!("d^{order}/dt^{order} of ");
+                    return Err(self.error(F, not_finite(v, &what, x)));
+                }
                 Ok(x) => out.push(x),
                 Err(e) => return Err(self.error(F, e)),
             }
@@ -831,10 +841,6 @@ impl<M: CoSimModel> Instance<M> {
         }
         match self.model.do_step(t, h) {
             Ok(()) => {
-                if let Err(e) = self.finite_outputs() {
-                    // The model has moved: not a discard (its state is not at t any more).
-                    return Err(self.fail(F, format!("{e} after the step from {t:e} by {h:e}")));
-                }
                 self.last_successful_time = t + h;
                 if self.enabled(Category::All) {
                     self.log(FMI2_OK, Category::All, &self.model.step_summary(t, h));
@@ -859,13 +865,13 @@ impl<M: CoSimModel> Instance<M> {
         }
     }
 
-    /// The final check of fmi2ExitInitializationMode and fmi2DoStep: every Real output can
-    /// be read and is finite, so that fmi2OK never comes with a NaN or infinite output
-    /// (the model should have refused earlier; this catches what it did not).
+    /// The final check of fmi2ExitInitializationMode: every Real output can be read and is
+    /// finite, so that a model that cannot start is refused at once. After that, every
+    /// value is checked where it is handed out (`get`, `output_derivatives`), so that
+    /// fmi2OK never comes with a NaN or infinite value; checking all outputs after each
+    /// fmi2DoStep instead would evaluate them twice per step in a coupled run, where the
+    /// master sets new inputs before it reads.
     fn finite_outputs(&mut self) -> Result<(), String> {
-        if self.model.outputs_finite()? {
-            return Ok(());
-        }
         for v in M::DESCRIPTION.variables {
             if v.causality != Causality::Output || v.ty != VarType::Real {
                 continue;

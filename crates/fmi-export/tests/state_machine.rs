@@ -1067,3 +1067,38 @@ fn refused_values_name_the_variable_and_change_nothing() {
         );
     }
 }
+
+/// A value that is not finite is never handed out with fmi2OK: the getter refuses it,
+/// naming the variable and the value, and changes nothing. dx/dt = −k x + u at x = 1 with
+/// k = 1e308, u = −1e308 overflows to −∞ (the model does not check it; the layer does).
+#[test]
+fn a_value_that_is_not_finite_is_refused_where_it_is_handed_out() {
+    let mut f = Fmu::new();
+    assert_eq!(f.set_real(VK, 1e308), FMI2_OK);
+    assert_eq!(
+        c::fmi2SetupExperiment(f.c, FMI2_TRUE, 1e-6, 0.0, FMI2_FALSE, 0.0),
+        FMI2_OK
+    );
+    assert_eq!(c::fmi2EnterInitializationMode(f.c), FMI2_OK);
+    assert_eq!(f.set_real(VU, -1e308), FMI2_OK);
+    assert_eq!(c::fmi2ExitInitializationMode(f.c), FMI2_OK);
+    f.take_log();
+    let before = f.snapshot().unwrap();
+    let mut d = 0.0;
+    // SAFETY: arrays of one.
+    let s = unsafe { c::fmi2GetRealOutputDerivatives(f.c, &VX, 1, &1, &mut d) };
+    assert_eq!(s, FMI2_ERROR);
+    assert_eq!(f.snapshot().unwrap(), before, "refused but changed");
+    let log = f.take_log();
+    let text = "d^1/dt^1 of output x = -inf is not finite";
+    assert!(
+        log.iter()
+            .any(|(s, _, t)| *s == FMI2_ERROR && t.contains(text)),
+        "{log:?} does not say {text:?}"
+    );
+    // The finite output itself is handed out.
+    let mut x = f64::NAN;
+    // SAFETY: arrays of one.
+    assert_eq!(unsafe { c::fmi2GetReal(f.c, &VX, 1, &mut x) }, FMI2_OK);
+    assert_eq!(x, 1.0);
+}

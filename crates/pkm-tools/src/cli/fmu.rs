@@ -216,9 +216,10 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
             }
             out += &format!(
                 "  {method_name:<10} h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
-             simulated ({:.3}x real time)\n",
+             simulated, {:.2} µs per step ({:.3}x real time)\n",
                 best.0 / n as f64 * 1e6,
                 best.1,
+                best.1 / n as f64 * 1e6,
                 stop / best.1
             );
         }
