@@ -4,20 +4,12 @@
 //! switch, bit for bit. Its speed against the two methods is `pkm bench-linearized`'s
 //! (never a timed test).
 
-use pkm_core::dynamics::{Loads, MachineModel, MachineParameters};
+use pkm_core::dynamics::Loads;
 use pkm_core::simulation::auto::{ActiveMethod, SwitchReason};
 use pkm_core::simulation::{Simulator, SolverMethod, SolverOptions};
 
-fn model() -> MachineModel {
-    MachineModel::new(MachineParameters::default()).unwrap()
-}
-
-fn options(method: SolverMethod) -> SolverOptions {
-    SolverOptions {
-        method,
-        ..SolverOptions::default()
-    }
-}
+mod common;
+use common::{model, options};
 
 fn tight() -> SolverOptions {
     SolverOptions {

@@ -3,20 +3,12 @@
 //! (`mechanism::anchors`), and the configuration cache keyed on q returns what a fresh
 //! evaluation computes, so reading outputs never changes a trajectory.
 
-use pkm_core::dynamics::{Loads, MachineModel, MachineParameters};
+use pkm_core::dynamics::Loads;
 use pkm_core::mechanism::ACTUATED;
-use pkm_core::simulation::{Simulator, SolverMethod, SolverOptions};
+use pkm_core::simulation::{Simulator, SolverMethod};
 
-fn model() -> MachineModel {
-    MachineModel::new(MachineParameters::default()).unwrap()
-}
-
-fn options(method: SolverMethod) -> SolverOptions {
-    SolverOptions {
-        method,
-        ..SolverOptions::default()
-    }
-}
+mod common;
+use common::{model, options};
 
 /// The coordinates after each of `steps` steps of h under `load` (applied from the
 /// second step), reading all outputs `reads` times after every step.

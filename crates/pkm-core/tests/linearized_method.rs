@@ -2,19 +2,18 @@
 //! experiment, its residual indicator outside its range, and the stepping contract it
 //! shares with Radau (state save/restore, step-size changes, input derivatives).
 
-use pkm_core::dynamics::{Loads, MachineModel, MachineParameters};
+use pkm_core::dynamics::Loads;
 use pkm_core::simulation::experiment::{ImpulseExperiment, run};
 use pkm_core::simulation::{Simulator, SolverMethod, SolverOptions};
+
+mod common;
+use common::model;
 
 fn linearized() -> SolverOptions {
     SolverOptions {
         method: SolverMethod::Linearized,
         ..SolverOptions::default()
     }
-}
-
-fn model() -> MachineModel {
-    MachineModel::new(MachineParameters::default()).unwrap()
 }
 
 #[test]

@@ -9,9 +9,8 @@ use pkm_core::dynamics::{MachineModel, MachineParameters};
 use pkm_core::simulation::reference::Command;
 use pkm_core::simulation::{Simulator, SolverMethod, SolverOptions};
 
-fn model() -> MachineModel {
-    MachineModel::new(MachineParameters::default()).unwrap()
-}
+mod common;
+use common::model;
 
 /// Damped links (ζ = 0.02), so that the vibration a start excites dies out.
 fn damped() -> MachineModel {
@@ -59,6 +58,19 @@ fn joint_ramp(rate: f64, feed_forward: bool) -> impl Fn(f64) -> (Command, Comman
         if feed_forward {
             d.joints[3] = rate;
         }
+        (v, d)
+    }
+}
+
+/// The tool commanded along a circle of `radius` from its start, turning at `w` rad/s
+/// (counter-clockwise in x, y, starting in +y), with the exact rate.
+fn tool_arc(radius: f64, w: f64) -> impl Fn(f64) -> (Command, Command) + Copy {
+    move |t| {
+        let mut v = Command::default();
+        let mut d = Command::default();
+        let a = w * t;
+        v.tool = [radius * (a.cos() - 1.0), radius * a.sin(), 0.0];
+        d.tool = [-radius * w * a.sin(), radius * w * a.cos(), 0.0];
         (v, d)
     }
 }
@@ -172,14 +184,7 @@ fn both_methods_agree_on_a_commanded_arc() {
     let m = model();
     let (radius, feed) = (2e-3, 1e-2);
     let w = feed / radius;
-    let arc = move |t: f64| {
-        let mut v = Command::default();
-        let mut d = Command::default();
-        let a = w * t;
-        v.tool = [radius * (a.cos() - 1.0), radius * a.sin(), 0.0];
-        d.tool = [-radius * w * a.sin(), radius * w * a.cos(), 0.0];
-        (v, d)
-    };
+    let arc = tool_arc(radius, w);
     let stop = 0.02;
     let mut reference = Simulator::new(
         m.clone(),
@@ -250,14 +255,7 @@ fn a_setpoint_outside_the_workspace_is_an_error_and_changes_nothing() {
 fn a_commanded_run_restores_bit_for_bit() {
     let m = model();
     let (radius, w) = (1e-3, 5.0);
-    let arc = move |t: f64| {
-        let mut v = Command::default();
-        let mut d = Command::default();
-        let a = w * t;
-        v.tool = [radius * (a.cos() - 1.0), radius * a.sin(), 0.0];
-        d.tool = [-radius * w * a.sin(), radius * w * a.cos(), 0.0];
-        (v, d)
-    };
+    let arc = tool_arc(radius, w);
     for method in [SolverMethod::Radau, SolverMethod::Linearized] {
         let opts = SolverOptions {
             method,

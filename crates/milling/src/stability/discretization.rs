@@ -45,7 +45,7 @@
 
 use super::cut::Cut;
 use super::directional::{ForceMatrix, Limit, SpecificForce};
-use super::linalg::{ExpmWork, PhiWork, balance, expm, expm_phi, log_spectral_radius};
+use super::linalg::{ExpmWork, PhiWork, Squaring, balance, expm, expm_phi, log_spectral_radius};
 
 use super::structure::ToolPointStructure;
 use super::{Result, StabilityError};
@@ -529,35 +529,16 @@ impl FloquetModel {
         self.pb.copy_from(&self.phi);
         let d = balance(&mut self.pb);
         self.p.copy_from(&self.pb);
-        let nu = self.p.norm();
-        if nu == 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        if !nu.is_finite() {
-            return f64::NAN;
-        }
-        self.p /= nu;
-        let mut l = nu.ln();
-        let mut k = 1.0;
-        let (mut bound, mut prev) = (l, l);
+        let mut squaring = match Squaring::start(&mut self.p) {
+            Ok(s) => s,
+            Err(answer) => return answer,
+        };
         for s in 1..=SQUARINGS {
             self.stats.squarings += 1;
-            self.q.gemm(1.0, &self.p, &self.p, 0.0);
-            std::mem::swap(&mut self.p, &mut self.q);
-            let nu = self.p.norm();
-            if nu == 0.0 {
-                return f64::NEG_INFINITY;
-            }
-            if !nu.is_finite() {
-                return f64::NAN;
-            }
-            self.p /= nu;
-            l = 2.0 * l + nu.ln();
-            k *= 2.0;
-            prev = bound;
-            bound = l / k;
-            if bound < stop_below {
-                return bound;
+            match squaring.square(&mut self.p, &mut self.q) {
+                Ok(bound) if bound < stop_below => return bound,
+                Ok(_) => {}
+                Err(answer) => return answer,
             }
             if s >= 4 {
                 self.stats.ritz += 1;
@@ -568,7 +549,7 @@ impl FloquetModel {
                 }
             }
         }
-        2.0 * bound - prev
+        squaring.extrapolation()
     }
 
     /// The critical multiplier at `depth`, its chatter frequency and kind.

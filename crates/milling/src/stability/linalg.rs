@@ -239,54 +239,96 @@ pub(crate) fn balance(a: &mut DMatrix<f64>) -> Vec<f64> {
     d
 }
 
-/// Upper bound and extrapolation of ln ρ(p) by repeated squaring: after s squarings
-/// L_s = ln‖p^(2^s)‖_F / 2^s ≥ ln ρ (Gelfand; the Frobenius norm bounds every
-/// eigenvalue). Stops early once L_s < `stop_below` (returning L_s, a certified bound);
-/// otherwise returns the Richardson extrapolation 2 L_S − L_{S−1} (the error of L_s is
-/// ~ ln(c)/2^s). `p` is overwritten by the normalised p^(2^s); `tmp` is scratch.
+/// Repeated squaring of a matrix p = Φ for ln ρ(Φ): after s squarings
+/// L_s = ln‖Φ^(2^s)‖_F / 2^s ≥ ln ρ (Gelfand; the Frobenius norm bounds every
+/// eigenvalue), with p kept as the normalised Φ^(2^s) so that it neither overflows nor
+/// underflows. The state of [`log_spectral_radius`] and of the Floquet model's estimate,
+/// which adds a Ritz step. Where a power of Φ is zero or not finite, the answer is
+/// known at once: the `Err` of [`start`](Self::start) and [`square`](Self::square)
+/// (−∞, or NaN).
+pub(crate) struct Squaring {
+    /// l = ln‖Φ^k‖ with p = Φ^k / ‖Φ^k‖.
+    l: f64,
+    /// k = 2^s.
+    k: f64,
+    /// L_s.
+    bound: f64,
+    /// L_{s−1} (L_0 before the first squaring).
+    prev_bound: f64,
+}
+
+/// Scales p to unit Frobenius norm; ln of the norm, or the answer ln ρ of
+/// [`Squaring`] for a zero (−∞) or non-finite (NaN) p.
+fn normalise(p: &mut DMatrix<f64>) -> Result<f64, f64> {
+    let nu = p.norm();
+    if nu == 0.0 {
+        return Err(f64::NEG_INFINITY);
+    }
+    if !nu.is_finite() {
+        return Err(f64::NAN);
+    }
+    *p /= nu;
+    Ok(nu.ln())
+}
+
+impl Squaring {
+    /// Starts from p = Φ, normalised in place (L_0 = ln‖Φ‖).
+    pub(crate) fn start(p: &mut DMatrix<f64>) -> Result<Squaring, f64> {
+        let l = normalise(p)?;
+        Ok(Squaring {
+            l,
+            k: 1.0,
+            bound: l,
+            prev_bound: l,
+        })
+    }
+
+    /// One squaring, p ← p² normalised (`tmp` is scratch); the new bound L_s.
+    pub(crate) fn square(
+        &mut self,
+        p: &mut DMatrix<f64>,
+        tmp: &mut DMatrix<f64>,
+    ) -> Result<f64, f64> {
+        tmp.gemm(1.0, p, p, 0.0);
+        std::mem::swap(p, tmp);
+        self.l = 2.0 * self.l + normalise(p)?;
+        self.k *= 2.0;
+        self.prev_bound = self.bound;
+        self.bound = self.l / self.k;
+        Ok(self.bound)
+    }
+
+    /// The Richardson extrapolation 2 L_s − L_{s−1} (the error of L_s is ~ ln(c)/2^s).
+    pub(crate) fn extrapolation(&self) -> f64 {
+        2.0 * self.bound - self.prev_bound
+    }
+}
+
+/// Upper bound and extrapolation of ln ρ(p) by [`Squaring`]: stops early once
+/// L_s < `stop_below` (returning L_s, a certified bound); otherwise returns the
+/// Richardson extrapolation 2 L_S − L_{S−1} after S = `squarings` (L_0 if none). `p` is
+/// overwritten by the normalised p^(2^s); `tmp` is scratch.
 pub(crate) fn log_spectral_radius(
     p: &mut DMatrix<f64>,
     tmp: &mut DMatrix<f64>,
     squarings: u32,
     stop_below: f64,
 ) -> f64 {
-    let nu = p.norm();
-    if nu == 0.0 {
-        return f64::NEG_INFINITY;
-    }
-    if !nu.is_finite() {
-        return f64::NAN;
-    }
-    *p /= nu;
-    // l = ln‖Φ^k‖ with p = Φ^k / ‖Φ^k‖.
-    let mut l = nu.ln();
-    let mut k = 1.0;
-    let mut bound = l;
-    let mut prev_bound = l;
-    for _ in 0..squarings {
-        tmp.gemm(1.0, p, p, 0.0);
-        std::mem::swap(p, tmp);
-        let nu = p.norm();
-        if nu == 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        if !nu.is_finite() {
-            return f64::NAN;
-        }
-        *p /= nu;
-        l = 2.0 * l + nu.ln();
-        k *= 2.0;
-        prev_bound = bound;
-        bound = l / k;
-        if bound < stop_below {
-            return bound;
-        }
-    }
+    let mut squaring = match Squaring::start(p) {
+        Ok(s) => s,
+        Err(answer) => return answer,
+    };
     if squarings == 0 {
-        bound
-    } else {
-        2.0 * bound - prev_bound
+        return squaring.bound;
     }
+    for _ in 0..squarings {
+        match squaring.square(p, tmp) {
+            Ok(bound) if bound < stop_below => return bound,
+            Ok(_) => {}
+            Err(answer) => return answer,
+        }
+    }
+    squaring.extrapolation()
 }
 
 #[cfg(test)]

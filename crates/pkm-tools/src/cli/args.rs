@@ -88,6 +88,23 @@ impl Args {
         }
     }
 
+    /// Removes and parses `--name`, if given, into `setting` (kept as it is otherwise).
+    pub fn take_into<T: FromStr>(&mut self, name: &str, setting: &mut T) -> Result<()> {
+        if let Some(v) = self.take(name)? {
+            *setting = v;
+        }
+        Ok(())
+    }
+
+    /// Removes a finite `--name` number, if given, into `setting` (kept as it is
+    /// otherwise).
+    pub fn take_f64_into(&mut self, name: &str, setting: &mut f64) -> Result<()> {
+        if let Some(v) = self.take_f64(name)? {
+            *setting = v;
+        }
+        Ok(())
+    }
+
     /// Whether the flag was given (removing it).
     pub fn flag(&mut self, name: &str) -> bool {
         let n = self.flags.len();
@@ -142,16 +159,9 @@ impl Args {
     /// Removes `--from`, `--to` and `--points` of a sweep over r, overwriting the
     /// defaults given.
     pub fn take_range(&mut self, from: &mut f64, to: &mut f64, points: &mut usize) -> Result<()> {
-        if let Some(v) = self.take_f64("--from")? {
-            *from = v;
-        }
-        if let Some(v) = self.take_f64("--to")? {
-            *to = v;
-        }
-        if let Some(v) = self.take::<usize>("--points")? {
-            *points = v;
-        }
-        Ok(())
+        self.take_f64_into("--from", from)?;
+        self.take_f64_into("--to", to)?;
+        self.take_into("--points", points)
     }
 
     /// Removes the required `--out DIR` of `command`.

@@ -21,9 +21,7 @@ fn pose(args: &mut Args) -> Result<[f64; ACTUATED]> {
 /// `--servo` into machine options, starting from `base`.
 fn machine_options(args: &mut Args, base: MachineFeOptions) -> Result<MachineFeOptions> {
     let mut o = base;
-    if let Some(e) = args.take_f64("--E")? {
-        o.link.youngs_modulus = e;
-    }
+    args.take_f64_into("--E", &mut o.link.youngs_modulus)?;
     o.link.validate()?;
     match args.take_mass()? {
         Some(MassOption::Ratio(r)) => {
@@ -40,9 +38,7 @@ fn machine_options(args: &mut Args, base: MachineFeOptions) -> Result<MachineFeO
         }
         None => {}
     }
-    if let Some(n) = args.take::<usize>("--elements")? {
-        o.elements = n;
-    }
+    args.take_into("--elements", &mut o.elements)?;
     o.axially_rigid |= args.flag("--axially-rigid");
     if args.flag("--servo") {
         o.servo = Some(ServoGains::FMU_DEFAULT);
@@ -201,9 +197,7 @@ pub fn shape_study_cmd(mut args: Args) -> Result<String> {
             ..o.machine.link
         };
     }
-    if let Some(n) = args.take::<usize>("--elements")? {
-        o.machine.elements = n;
-    }
+    args.take_into("--elements", &mut o.machine.elements)?;
     let out = args.take_out("shape-study")?;
     args.finish()?;
     o.machine

@@ -137,9 +137,7 @@ pub(super) fn tool_point_parameters(args: &mut Args) -> Result<MachineParameters
         ("--kp-d", &mut servo.kp_d),
         ("--kd-d", &mut servo.kd_d),
     ] {
-        if let Some(v) = args.take_f64(name)? {
-            *gain = v;
-        }
+        args.take_f64_into(name, gain)?;
     }
     p.validate()?;
     Ok(p)

@@ -10,9 +10,7 @@ use pkm_core::error::{Error, Result};
 /// Reads `--E`, `--mass-ratio` / `--platform-mass` and `--tip-inertia` into a case.
 fn study_case(args: &mut Args) -> Result<StudyCase> {
     let mut case = StudyCase::table1();
-    if let Some(e) = args.take_f64("--E")? {
-        case.link.youngs_modulus = e;
-    }
+    args.take_f64_into("--E", &mut case.link.youngs_modulus)?;
     match args.take_mass()? {
         Some(MassOption::Ratio(r)) => case.mass_ratio = r,
         Some(MassOption::Platform(m)) => {
@@ -23,9 +21,7 @@ fn study_case(args: &mut Args) -> Result<StudyCase> {
         }
         None => {}
     }
-    if let Some(j) = args.take_f64("--tip-inertia")? {
-        case.tip_inertia = j;
-    }
+    args.take_f64_into("--tip-inertia", &mut case.tip_inertia)?;
     case.validate()?;
     Ok(case)
 }
@@ -48,12 +44,8 @@ pub fn link_modes_cmd(mut args: Args) -> Result<String> {
 pub fn sweep_cmd(mut args: Args) -> Result<String> {
     let mut o = SweepOptions::default();
     args.take_range(&mut o.from, &mut o.to, &mut o.points)?;
-    if let Some(e) = args.take_f64("--E")? {
-        o.link.youngs_modulus = e;
-    }
-    if let Some(j) = args.take_f64("--tip-inertia")? {
-        o.tip_inertia = j;
-    }
+    args.take_f64_into("--E", &mut o.link.youngs_modulus)?;
+    args.take_f64_into("--tip-inertia", &mut o.tip_inertia)?;
     let out = args.take_out("sweep")?;
     args.finish()?;
     o.link.validate()?;

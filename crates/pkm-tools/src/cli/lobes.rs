@@ -202,30 +202,14 @@ pub fn parse_request(args: &mut Args) -> Result<LobesRequest> {
         k_ac: AL7075_K_AC,
         ..Cut::default()
     };
-    if let Some(n) = args.take::<usize>("--teeth")? {
-        cut.teeth = n;
-    }
-    if let Some(v) = args.take_f64("--diameter")? {
-        cut.diameter_m = v;
-    }
-    if let Some(v) = args.take_f64("--helix")? {
-        cut.helix_deg = v;
-    }
-    if let Some(v) = args.take_f64("--immersion")? {
-        cut.radial_immersion = v;
-    }
-    if let Some(v) = args.take_f64("--feed-angle")? {
-        cut.feed_angle_deg = v;
-    }
-    if let Some(v) = args.take_f64("--kt")? {
-        cut.k_tc = v;
-    }
-    if let Some(v) = args.take_f64("--kr")? {
-        cut.k_rc = v;
-    }
-    if let Some(v) = args.take_f64("--ka")? {
-        cut.k_ac = v;
-    }
+    args.take_into("--teeth", &mut cut.teeth)?;
+    args.take_f64_into("--diameter", &mut cut.diameter_m)?;
+    args.take_f64_into("--helix", &mut cut.helix_deg)?;
+    args.take_f64_into("--immersion", &mut cut.radial_immersion)?;
+    args.take_f64_into("--feed-angle", &mut cut.feed_angle_deg)?;
+    args.take_f64_into("--kt", &mut cut.k_tc)?;
+    args.take_f64_into("--kr", &mut cut.k_rc)?;
+    args.take_f64_into("--ka", &mut cut.k_ac)?;
     match (args.flag("--up"), args.flag("--down")) {
         (true, true) => {
             return Err(Error::parameter(
@@ -247,15 +231,9 @@ pub fn parse_request(args: &mut Args) -> Result<LobesRequest> {
         options.method = DiscretizationMethod::parse(&m)
             .ok_or_else(|| Error::parameter("--method", format!("'{m}'"), "expected sd or fd"))?;
     }
-    if let Some(m) = args.take::<usize>("--steps")? {
-        options.steps = m;
-    }
-    if let Some(v) = args.take_f64("--depth-max")? {
-        options.depth_max_m = v;
-    }
-    if let Some(t) = args.take::<usize>("--threads")? {
-        options.threads = t;
-    }
+    args.take_into("--steps", &mut options.steps)?;
+    args.take_f64_into("--depth-max", &mut options.depth_max_m)?;
+    args.take_into("--threads", &mut options.threads)?;
     options.validate().map_err(cli_error)?;
     let multiplier_at = args.take_f64("--multiplier-at")?;
     if let Some(a) = multiplier_at

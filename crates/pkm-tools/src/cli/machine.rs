@@ -34,9 +34,7 @@ pub fn shape_choice(name: &str, text: &str) -> Result<ShapeChoice> {
 /// Reads the machine options shared by the commands into parameters.
 pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
     let mut p = MachineParameters::default();
-    if let Some(e) = args.take_f64("--E")? {
-        p.link.youngs_modulus = e;
-    }
+    args.take_f64_into("--E", &mut p.link.youngs_modulus)?;
     match args.take_mass()? {
         Some(MassOption::Ratio(r)) => {
             if !(r.is_finite() && r > 0.0) {
@@ -51,18 +49,14 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
         Some(MassOption::Platform(m)) => p.masses.platform = m,
         None => {}
     }
-    if let Some(m) = args.take::<usize>("--modes")? {
-        p.modes = m;
-    }
+    args.take_into("--modes", &mut p.modes)?;
     if let Some(s) = args.take::<String>("--out-of-plane")? {
         p.out_of_plane = shape_choice("--out-of-plane", &s)?;
     }
     if let Some(s) = args.take::<String>("--in-plane")? {
         p.in_plane = shape_choice("--in-plane", &s)?;
     }
-    if let Some(z) = args.take_f64("--zeta")? {
-        p.damping_zeta = z;
-    }
+    args.take_f64_into("--zeta", &mut p.damping_zeta)?;
     if let Some(t) = args.take::<String>("--tip-inertia")? {
         p.tip_inertia = match t.as_str() {
             "zero" => TipInertia::Zero,
@@ -91,18 +85,10 @@ pub fn machine_parameters(args: &mut Args) -> Result<MachineParameters> {
 
 fn solver_options(args: &mut Args) -> Result<SolverOptions> {
     let mut s = SolverOptions::default();
-    if let Some(v) = args.take_f64("--rtol")? {
-        s.rtol = v;
-    }
-    if let Some(v) = args.take_f64("--atol")? {
-        s.atol = v;
-    }
-    if let Some(v) = args.take_f64("--max-step")? {
-        s.max_step = v;
-    }
-    if let Some(v) = args.take_f64("--refresh-distance")? {
-        s.linearized.refresh_distance = v;
-    }
+    args.take_f64_into("--rtol", &mut s.rtol)?;
+    args.take_f64_into("--atol", &mut s.atol)?;
+    args.take_f64_into("--max-step", &mut s.max_step)?;
+    args.take_f64_into("--refresh-distance", &mut s.linearized.refresh_distance)?;
     if let Some(m) = args.take::<String>("--method")? {
         s.method = match m.as_str() {
             "radau" => SolverMethod::Radau,
@@ -201,15 +187,9 @@ pub fn simulate_cmd(mut args: Args) -> Result<String> {
     let mut p = machine_parameters(&mut args)?;
     let solver = solver_options(&mut args)?;
     let mut exp = ImpulseExperiment::default();
-    if let Some(v) = args.take_f64("--stop")? {
-        exp.stop = v;
-    }
-    if let Some(v) = args.take_f64("--step")? {
-        exp.step = v;
-    }
-    if let Some(v) = args.take_f64("--pulse-width")? {
-        exp.width = v;
-    }
+    args.take_f64_into("--stop", &mut exp.stop)?;
+    args.take_f64_into("--step", &mut exp.step)?;
+    args.take_f64_into("--pulse-width", &mut exp.width)?;
     let compare_out = args.take::<String>("--compare-out-of-plane")?;
     let compare_in = args.take::<String>("--compare-in-plane")?;
     let out: PathBuf = args
