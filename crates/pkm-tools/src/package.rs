@@ -209,16 +209,19 @@ to the direction of the toolpath's tangent (held over a step).</li>\
     )
 }
 
-/// Writes an FMU: `modelDescription.xml`, the binary, `documentation/index.html` and
-/// further documentation files (name, bytes).
+/// Writes an FMU: `modelDescription.xml` (`xml`, parsed as `d`), the binary `so` (read
+/// from `lib`), `documentation/index.html` and further documentation files (name,
+/// bytes); returns the line that reports it.
 fn write_zip(
     out: &Path,
     xml: &str,
+    d: &Description,
+    lib: &Path,
     so: &[u8],
-    model_identifier: &str,
     doc_html: &str,
     doc_files: &[(&str, Vec<u8>)],
-) -> Result<()> {
+) -> Result<String> {
+    let model_identifier = &d.model_identifier;
     if let Some(dir) = out.parent() {
         std::fs::create_dir_all(dir)?;
     }
@@ -242,7 +245,14 @@ fn write_zip(
         zip.write_all(bytes)?;
     }
     zip.finish().map_err(z)?;
-    Ok(())
+    Ok(format!(
+        "wrote {} ({} variables; binary {} from {}, {} bytes)\n",
+        out.display(),
+        d.variables.len(),
+        binary_name(model_identifier),
+        lib.display(),
+        so.len()
+    ))
 }
 
 fn read_binary(lib: &Path) -> Result<Vec<u8>> {
@@ -271,23 +281,7 @@ pub fn write_fmu(lib: &Path, out: &Path, plot: bool) -> Result<String> {
         &pkmflex_use(&d),
         &pkmflex_plot(plot.then_some("tooltip.png")),
     );
-    write_zip(
-        out,
-        MODEL_DESCRIPTION_XML,
-        &so,
-        &d.model_identifier,
-        &doc,
-        &files,
-    )?;
-    let _ = writeln!(
-        summary,
-        "wrote {} ({} variables; binary {} from {}, {} bytes)",
-        out.display(),
-        d.variables.len(),
-        binary_name(&d.model_identifier),
-        lib.display(),
-        so.len()
-    );
+    summary += &write_zip(out, MODEL_DESCRIPTION_XML, &d, lib, &so, &doc, &files)?;
     Ok(summary)
 }
 
@@ -296,13 +290,5 @@ pub fn write_milling_force_fmu(lib: &Path, out: &Path) -> Result<String> {
     let so = read_binary(lib)?;
     let d = fmi_build::parse(MILLING_FORCE_XML);
     let doc = documentation_html(&d, &milling_force_use(&d), "");
-    write_zip(out, MILLING_FORCE_XML, &so, &d.model_identifier, &doc, &[])?;
-    Ok(format!(
-        "wrote {} ({} variables; binary {} from {}, {} bytes)\n",
-        out.display(),
-        d.variables.len(),
-        binary_name(&d.model_identifier),
-        lib.display(),
-        so.len()
-    ))
+    write_zip(out, MILLING_FORCE_XML, &d, lib, &so, &doc, &[])
 }

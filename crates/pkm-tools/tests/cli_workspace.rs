@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::static_load::loaded_tooltip;
+use common::static_load::static_compliance;
 use common::{assert_named_errors, assert_png, f64s, json, temp_dir};
 use pkm_core::dynamics::{MachineModel, MachineParameters};
 
@@ -118,16 +118,9 @@ fn the_pose_is_the_inverse_kinematics_and_the_stiffness_a_static_solve() {
         .map(|k| (t[k] - t0[k] - offset[k]).abs().max((t0[k] - o[k]).abs()))
         .fold(0.0, f64::max);
     let turn = rot.angle_to(&rot0);
-    let mut k_fd = [0.0; 3];
     let all: Vec<usize> = (0..model.dofs()).collect(); // the servo: every coordinate free
-    for j in 0..3 {
-        let mut f = [0.0; 3];
-        f[j] = 1.0;
-        let plus = loaded_tooltip(&model, &all, f);
-        f[j] = -1.0;
-        let minus = loaded_tooltip(&model, &all, f);
-        k_fd[j] = 2.0 / (plus[j] - minus[j]);
-    }
+    let g = static_compliance(&model, &all);
+    let k_fd: [f64; 3] = std::array::from_fn(|j| 1.0 / g[(j, j)]);
     let k = f64s(&p["stiffness_n_per_m"]);
     let err = (0..3).map(|j| rel(k[j], k_fd[j])).fold(0.0, f64::max);
     println!(

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::static_load::loaded_tooltip;
+use common::static_load::static_compliance;
 use nalgebra::Matrix3;
 use pkm_core::dynamics::frf::{C64, ResidualCorrection, ToolPointSystem};
 use pkm_core::dynamics::modal::{ActuatorCondition, linearize};
@@ -35,16 +35,7 @@ fn static_compliance_equals_the_static_deflection_under_a_unit_tool_load() {
             .unwrap()
             .static_compliance()
             .unwrap();
-        let mut fd = Matrix3::zeros();
-        for j in 0..3 {
-            let mut f = [0.0; 3];
-            f[j] = 1.0;
-            let plus = loaded_tooltip(&m, &free, f);
-            f[j] = -1.0;
-            let minus = loaded_tooltip(&m, &free, f);
-            // ±1 N: the even-order nonlinearity cancels.
-            fd.set_column(j, &((plus - minus) / 2.0));
-        }
+        let fd = static_compliance(&m, &free);
         let err = (fd - g0).amax() / g0.amax();
         println!(
             "{condition:?}: G(0) [um/N] diag = ({:.5}, {:.5}, {:.5}); static solve ({:.5}, {:.5}, {:.5}); max rel. difference {err:.2e}",

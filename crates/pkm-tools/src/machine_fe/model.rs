@@ -715,6 +715,11 @@ mod tests {
         }
     }
 
+    /// The modes of the machine at the paper's pose.
+    fn paper_modes(o: &MachineFeOptions) -> FeModes {
+        MachineFe::new(&paper_pose(), o).unwrap().solve().unwrap()
+    }
+
     fn model(o: &MachineFeOptions, joints: Joints) -> MachineFe {
         MachineFe::with_joints(&paper_pose(), o, joints).unwrap()
     }
@@ -969,7 +974,7 @@ mod tests {
             axially_rigid: true,
             ..options(24)
         };
-        let fe = MachineFe::new(&paper_pose(), &o).unwrap().solve().unwrap();
+        let fe = paper_modes(&o);
         let exact = o.link.hz_from_lambda(std::f64::consts::PI);
         let md = fe
             .modes
@@ -1013,11 +1018,7 @@ mod tests {
                         axially_rigid,
                         ..options(n)
                     };
-                    MachineFe::new(&paper_pose(), &o)
-                        .unwrap()
-                        .solve()
-                        .unwrap()
-                        .frequencies_hz()
+                    paper_modes(&o).frequencies_hz()
                 })
                 .collect();
             for k in 0..12 {
@@ -1054,15 +1055,12 @@ mod tests {
     fn axial_rigidity_raises_or_keeps_every_frequency() {
         // A constraint restricts the admissible space: by the min–max principle the k-th
         // frequency can only rise (interlacing), never fall.
-        let flexible = MachineFe::new(&paper_pose(), &options(8))
-            .unwrap()
-            .solve()
-            .unwrap();
+        let flexible = paper_modes(&options(8));
         let o = MachineFeOptions {
             axially_rigid: true,
             ..options(8)
         };
-        let rigid = MachineFe::new(&paper_pose(), &o).unwrap().solve().unwrap();
+        let rigid = paper_modes(&o);
         assert_eq!(flexible.reduced_dofs - rigid.reduced_dofs, 3 * 8);
         for (a, b) in rigid.modes.iter().zip(&flexible.modes) {
             assert!(
@@ -1082,15 +1080,12 @@ mod tests {
 
     #[test]
     fn servo_adds_six_rigid_body_modes_near_34_to_40_hz() {
-        let locked = MachineFe::new(&paper_pose(), &options(8))
-            .unwrap()
-            .solve()
-            .unwrap();
+        let locked = paper_modes(&options(8));
         let o = MachineFeOptions {
             servo: Some(ServoGains::FMU_DEFAULT),
             ..options(8)
         };
-        let servo = MachineFe::new(&paper_pose(), &o).unwrap().solve().unwrap();
+        let servo = paper_modes(&o);
         for m in &servo.modes[..6] {
             println!("servo mode {}: {:.3} Hz", m.index, m.frequency_hz);
             assert_eq!(m.class.kind, ModeKind::Servo);
@@ -1173,10 +1168,7 @@ mod tests {
             ..options(8)
         };
         let ext = extrapolated_frequencies_hz(&paper_pose(), &o, 12).unwrap();
-        let fine = MachineFe::new(&paper_pose(), &MachineFeOptions { elements: 32, ..o })
-            .unwrap()
-            .solve()
-            .unwrap();
+        let fine = paper_modes(&MachineFeOptions { elements: 32, ..o });
         for ((e, f), coarse) in ext.iter().zip(&fine.modes).zip(&a.modes) {
             assert!(*e <= coarse.frequency_hz);
             // Richardson from 8/16 elements is as good as 32 elements.

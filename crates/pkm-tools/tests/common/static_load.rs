@@ -1,8 +1,9 @@
 //! An independent static solve of the machine under a tool load (for the FRF and the
 //! workspace-map tests): Newton on the residual Q − h = 0 of the nonlinear model with its
-//! own finite-difference Jacobian, from the gravity equilibrium.
+//! own finite-difference Jacobian, from the gravity equilibrium, and the static
+//! compliance it gives.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use pkm_core::dynamics::statics::static_deflection;
 use pkm_core::dynamics::{Loads, MachineModel};
 
@@ -54,4 +55,20 @@ pub fn loaded_tooltip(model: &MachineModel, free: &[usize], f: [f64; 3]) -> Vect
     let r = residual(&q);
     assert!(r.amax() < 1e-10, "Newton residual {}", r.amax());
     tooltip(model, &q)
+}
+
+/// The static tool-point compliance (m/N; column j the tooltip displacement per unit
+/// load along j) of the coordinates `free`, by [`loaded_tooltip`] under ±1 N along x, y,
+/// z in turn: the central difference cancels the even-order nonlinearity.
+pub fn static_compliance(model: &MachineModel, free: &[usize]) -> Matrix3<f64> {
+    let mut g = Matrix3::zeros();
+    for j in 0..3 {
+        let mut f = [0.0; 3];
+        f[j] = 1.0;
+        let plus = loaded_tooltip(model, free, f);
+        f[j] = -1.0;
+        let minus = loaded_tooltip(model, free, f);
+        g.set_column(j, &((plus - minus) / 2.0));
+    }
+    g
 }
