@@ -24,7 +24,7 @@
 use crate::cutter::{Cutter, MillingError};
 use crate::surface::{
     DisplacementHistory, EdgeAngles, MAX_HISTORY_SAMPLES, PassageMemo, RegenerativeSurface, Sample,
-    SurfaceGrid, SurfaceMap, decode_passage,
+    SteadyCut, SurfaceGrid, SurfaceMap, decode_passage,
 };
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
@@ -553,6 +553,19 @@ struct Evaluation {
     chips: Vec<f64>,
 }
 
+/// The steady cut with `inputs` up to (`angle`, `time`), the tool held at (x, y) in {F}.
+fn steady_cut(angle: f64, time: f64, (x, y): (f64, f64), inputs: &Inputs) -> SteadyCut {
+    SteadyCut {
+        angle,
+        time,
+        x,
+        y,
+        omega: spindle_rate(inputs.n),
+        axial_depth: inputs.a_p,
+        feed_per_tooth: inputs.f_z,
+    }
+}
+
 impl MillingForceModel {
     /// A model at `options.start_time` with the default [`Inputs`]; until the first step
     /// the surface is that of a steady cut with the current inputs.
@@ -572,13 +585,12 @@ impl MillingForceModel {
         let inputs = Inputs::default();
         let surface = RegenerativeSurface::steady(
             &cutter,
-            options.initial_spindle_angle,
-            options.start_time,
-            0.0,
-            0.0,
-            spindle_rate(inputs.n),
-            inputs.a_p,
-            inputs.f_z,
+            &steady_cut(
+                options.initial_spindle_angle,
+                options.start_time,
+                (0.0, 0.0),
+                &inputs,
+            ),
         );
         Ok(MillingForceModel {
             cutter,
@@ -624,13 +636,7 @@ impl MillingForceModel {
             let (x, y) = self.cutter.to_feed_frame(inputs.dr[0], inputs.dr[1]);
             self.surface.seed(
                 &self.cutter,
-                self.angle,
-                self.time,
-                x,
-                y,
-                spindle_rate(inputs.n),
-                inputs.a_p,
-                inputs.f_z,
+                &steady_cut(self.angle, self.time, (x, y), &inputs),
             );
         }
         Ok(())

@@ -519,6 +519,25 @@ pub struct SurfaceMap {
     pub edge_chip: Vec<f64>,
 }
 
+/// A steady cut up to now, the prehistory of a simulation ([`RegenerativeSurface::seed`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SteadyCut {
+    /// Spindle angle Φ now (rad).
+    pub angle: f64,
+    /// Time now (s).
+    pub time: f64,
+    /// Tool displacement x in the feed frame {F}, held over the past (m).
+    pub x: f64,
+    /// Tool displacement y in {F}, held over the past (m).
+    pub y: f64,
+    /// Spindle rate Ω (rad/s).
+    pub omega: f64,
+    /// Axial depth of cut a_p (m).
+    pub axial_depth: f64,
+    /// Feed per tooth f_z (m).
+    pub feed_per_tooth: f64,
+}
+
 /// φ (and r) continued across the wrap toward the nearer end of the immersion: an edge
 /// about to enter at φ_st = 0 is at −ε, not 2π − ε.
 #[inline]
@@ -531,18 +550,8 @@ pub fn near_immersion(cutter: &Cutter, phi: f64, revolution: f64) -> (f64, f64) 
 }
 
 impl RegenerativeSurface {
-    /// The surface of a steady cut before `angle` (see [`seed`](Self::seed)).
-    #[allow(clippy::too_many_arguments)]
-    pub fn steady(
-        cutter: &Cutter,
-        angle: f64,
-        time: f64,
-        x: f64,
-        y: f64,
-        omega: f64,
-        axial_depth: f64,
-        feed_per_tooth: f64,
-    ) -> Self {
+    /// The surface of the steady cut `cut` (see [`seed`](Self::seed)).
+    pub fn steady(cutter: &Cutter, cut: &SteadyCut) -> Self {
         let grid = SurfaceGrid::new(cutter);
         let len = cutter.slices() * grid.cells();
         let mut s = RegenerativeSurface {
@@ -555,20 +564,11 @@ impl RegenerativeSurface {
             previous_x: vec![0.0; len],
             previous_y: vec![0.0; len],
             edge_chip: vec![0.0; cutter.slices() * cutter.teeth()],
-            processed_depth: axial_depth,
-            processed_feed: feed_per_tooth,
+            processed_depth: cut.axial_depth,
+            processed_feed: cut.feed_per_tooth,
             scratch: Vec::new(),
         };
-        s.seed(
-            cutter,
-            angle,
-            time,
-            x,
-            y,
-            omega,
-            axial_depth,
-            feed_per_tooth,
-        );
+        s.seed(cutter, cut);
         s
     }
 
@@ -597,21 +597,20 @@ impl RegenerativeSurface {
         }
     }
 
-    /// Resets to a steady cut before `angle` (the prehistory of a simulation): the
-    /// displacement was (x, y) for the past 1.5 revolutions, every tooth cut, and the
-    /// map holds, at each grid centre, the last two tooth passages before now.
-    #[allow(clippy::too_many_arguments)]
-    pub fn seed(
-        &mut self,
-        cutter: &Cutter,
-        angle: f64,
-        time: f64,
-        x: f64,
-        y: f64,
-        omega: f64,
-        axial_depth: f64,
-        feed_per_tooth: f64,
-    ) {
+    /// Resets to the steady cut `cut` before its angle (the prehistory of a
+    /// simulation): the displacement was (x, y) for the past 1.5 revolutions, every tooth
+    /// cut, and the map holds, at each grid centre, the last two tooth passages before
+    /// now.
+    pub fn seed(&mut self, cutter: &Cutter, cut: &SteadyCut) {
+        let SteadyCut {
+            angle,
+            time,
+            x,
+            y,
+            omega,
+            axial_depth,
+            feed_per_tooth,
+        } = *cut;
         let back = TAU * (1.0 + HISTORY_MARGIN);
         let old_time = if omega > 0.0 {
             time - back / omega
@@ -877,44 +876,32 @@ impl RegenerativeSurface {
                     }
                     let e = k * n + j;
                     // The chips at both ends; an edge outside the immersion at an end gets
-                    // the chip formula continued there.
+                    // the chip formula continued there (to the edge at (φ, r), with the
+                    // displacement of the sample `at`).
+                    let continued =
+                        |(phi, r): (f64, f64), at: &Sample, feed: f64, memo: &mut PassageMemo| {
+                            let (p, r) = near_immersion(cutter, phi, r);
+                            self.edge_chip(
+                                cutter,
+                                k,
+                                (p, r),
+                                p.sin_cos(),
+                                j,
+                                at.angle,
+                                (at.x, at.y),
+                                feed,
+                                (0.0, 0.0),
+                                memo,
+                            )
+                            .chip
+                        };
                     let chip_a = if cutter.in_immersion(pa) {
                         self.edge_chip[e]
                     } else {
-                        let (p, r) = near_immersion(cutter, pa, ra);
-                        let sc = p.sin_cos();
-                        let at = (start.x, start.y);
-                        self.edge_chip(
-                            cutter,
-                            k,
-                            (p, r),
-                            sc,
-                            j,
-                            start.angle,
-                            at,
-                            start_feed,
-                            (0.0, 0.0),
-                            &mut memo,
-                        )
-                        .chip
+                        continued((pa, ra), &start, start_feed, &mut memo)
                     };
                     let chip_b = if end_chips[e].is_nan() {
-                        let (p, r) = near_immersion(cutter, pb, rb);
-                        let sc = p.sin_cos();
-                        let at = (now.x, now.y);
-                        self.edge_chip(
-                            cutter,
-                            k,
-                            (p, r),
-                            sc,
-                            j,
-                            now.angle,
-                            at,
-                            end_feed,
-                            (0.0, 0.0),
-                            &mut memo,
-                        )
-                        .chip
+                        continued((pb, rb), &now, end_feed, &mut memo)
                     } else {
                         end_chips[e]
                     };
@@ -1168,7 +1155,18 @@ mod tests {
         .unwrap();
         let a_p = 0.8e-3;
         let angle = 12.345;
-        let s = RegenerativeSurface::steady(&c, angle, 0.0, 0.0, 0.0, 3000.0, a_p, 5e-6);
+        let s = RegenerativeSurface::steady(
+            &c,
+            &SteadyCut {
+                angle,
+                time: 0.0,
+                x: 0.0,
+                y: 0.0,
+                omega: 3000.0,
+                axial_depth: a_p,
+                feed_per_tooth: 5e-6,
+            },
+        );
         let pitch_ahead = |j: usize| {
             if j + 1 < 3 {
                 c.tooth_angle(j + 1) - c.tooth_angle(j)
