@@ -401,6 +401,27 @@ pub(crate) fn fifteen_modes() -> ToolPointStructure {
     ToolPointStructure::new(s.a.clone(), &s.b * r.transpose(), &r * &s.c).unwrap()
 }
 
+/// The cut of the [`fifteen_modes`] benchmarks: half immersion, K_t = 600, K_r = 200,
+/// K_a = 100 N/mm².
+fn fifteen_modes_cut() -> Cut {
+    Cut {
+        k_tc: 6e8,
+        k_rc: 2e8,
+        k_ac: 1e8,
+        radial_immersion: 0.5,
+        ..Cut::default()
+    }
+}
+
+/// Mean wall time (s) of `calls` calls of `f`.
+fn seconds_per_call(calls: u32, mut f: impl FnMut()) -> f64 {
+    let t = Instant::now();
+    for _ in 0..calls {
+        f();
+    }
+    t.elapsed().as_secs_f64() / calls as f64
+}
+
 /// Cost of a 400-speed diagram of [`fifteen_modes`] (n = 30, m = 40, N = 110), both
 /// methods, with the work counts; prints a few points.
 #[test]
@@ -408,13 +429,7 @@ pub(crate) fn fifteen_modes() -> ToolPointStructure {
 fn timing_fifteen_modes() {
     let s = fifteen_modes();
     let rpm = rpm_grid(5000.0, 25000.0, 400).unwrap();
-    let c = Cut {
-        k_tc: 6e8,
-        k_rc: 2e8,
-        k_ac: 1e8,
-        radial_immersion: 0.5,
-        ..Cut::default()
-    };
+    let c = fifteen_modes_cut();
     for method in [DiscretizationMethod::Full, DiscretizationMethod::Semi] {
         let opts = LobesOptions {
             method,
@@ -459,36 +474,22 @@ fn timing_fifteen_modes() {
 #[ignore]
 fn timing_parts() {
     let s = fifteen_modes();
-    let c = Cut {
-        k_tc: 6e8,
-        k_rc: 2e8,
-        k_ac: 1e8,
-        radial_immersion: 0.5,
-        ..Cut::default()
-    };
+    let c = fifteen_modes_cut();
     for method in [DiscretizationMethod::Full, DiscretizationMethod::Semi] {
         let mut model = FloquetModel::new(&s, &c, method, 40).unwrap();
         model.set_speed(11015.0).unwrap();
-        let t = Instant::now();
-        for _ in 0..100 {
+        let tb = seconds_per_call(100, || {
             model.monodromy(5e-4);
-        }
-        let tb = t.elapsed().as_secs_f64() / 100.0;
-        let t = Instant::now();
-        for _ in 0..100 {
+        });
+        let tf = seconds_per_call(100, || {
             model.log_spectral_radius(5e-4, f64::NEG_INFINITY);
-        }
-        let tf = t.elapsed().as_secs_f64() / 100.0;
-        let t = Instant::now();
-        for _ in 0..20 {
+        });
+        let te = seconds_per_call(20, || {
             model.spectral_radius(5e-4);
-        }
-        let te = t.elapsed().as_secs_f64() / 20.0;
-        let t = Instant::now();
-        for _ in 0..20 {
+        });
+        let tc = seconds_per_call(20, || {
             model.critical_multiplier(5e-4);
-        }
-        let tc = t.elapsed().as_secs_f64() / 20.0;
+        });
         println!(
             "{method:?}: build {:.3} ms, build+16 squarings {:.3} ms, build+eig {:.3} ms, critical {:.3} ms",
             tb * 1e3,
@@ -508,13 +509,7 @@ fn timing_parts() {
 #[ignore]
 fn convergence_fifteen() {
     let s = fifteen_modes();
-    let c = Cut {
-        k_tc: 6e8,
-        k_rc: 2e8,
-        k_ac: 1e8,
-        radial_immersion: 0.5,
-        ..Cut::default()
-    };
+    let c = fifteen_modes_cut();
     for rpm in [5000.0, 11015.0, 23045.0] {
         for method in [DiscretizationMethod::Full, DiscretizationMethod::Semi] {
             let mut line = format!("{rpm} {method:?}:");

@@ -121,20 +121,12 @@ pub fn frequencies_hz(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::shape::{Family, TipRatios, eigenvalues};
+    use crate::link::shape::{Family, TESTED_MASS_RATIOS, TipRatios, eigenvalues};
 
     #[test]
     fn fifty_elements_match_the_mass_family_to_four_digits() {
         let link = LinkProperties::TABLE1;
-        for r in [
-            0.0,
-            1.0 / 300.0,
-            1.0 / 3.0,
-            2.0 / 3.0,
-            10.0 / 3.0,
-            50.0,
-            1e3,
-        ] {
+        for r in TESTED_MASS_RATIOS.into_iter().chain([1e3]) {
             for j in [0.0, 0.01, 0.1, 1.0] {
                 let ratios = TipRatios {
                     mass_ratio: r,

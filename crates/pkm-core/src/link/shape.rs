@@ -533,6 +533,12 @@ impl ShapeFunction {
 /// Gauss–Legendre points of the normalisation integral (exact to round-off for λ ≤ 40).
 const NORMALISATION_POINTS: usize = 96;
 
+/// The tip mass ratios r that the tests of the frequency equations cover: none, and the
+/// paper's range 1/300 to 50 with 1/3, 2/3 and the recommendation switch 10/3 between.
+#[cfg(test)]
+pub(crate) const TESTED_MASS_RATIOS: [f64; 6] =
+    [0.0, 1.0 / 300.0, 1.0 / 3.0, 2.0 / 3.0, 10.0 / 3.0, 50.0];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -611,15 +617,7 @@ mod tests {
         // and any tip mass (a skipped root would leave a gap of about 2π). With tip
         // inertia the finite-element reference checks the root count (fe.rs).
         for f in Family::ALL {
-            for r in [
-                0.0,
-                1.0 / 300.0,
-                1.0 / 3.0,
-                2.0 / 3.0,
-                10.0 / 3.0,
-                50.0,
-                1e4,
-            ] {
+            for r in TESTED_MASS_RATIOS.into_iter().chain([1e4]) {
                 let tip = TipRatios::mass_only(r);
                 let l = lam(f, tip, MAX_MODE_INDEX);
                 for w in l.windows(2) {
