@@ -136,6 +136,19 @@ pub fn require_non_negative(name: &str, value: f64) -> Result<f64> {
     }
 }
 
+/// Checks that a count or a 1-based index is in 1..=`max`.
+pub fn require_count(name: &str, value: usize, max: usize) -> Result<usize> {
+    if (1..=max).contains(&value) {
+        Ok(value)
+    } else {
+        Err(Error::parameter(
+            name,
+            value,
+            format!("must be in 1..={max}"),
+        ))
+    }
+}
+
 /// Checks that `value` is at most `max` (a bound above which the model is not a machine
 /// any more: its frequencies or forces would overflow); `what` says why.
 pub fn require_at_most(name: &str, value: f64, max: f64, what: &str) -> Result<f64> {

@@ -20,7 +20,7 @@
 //! derivative is positive, φ'(0) > 0 for a pinned base, φ''(0) > 0 for a fixed base
 //! (both never vanish for a non-trivial shape of these families).
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_count};
 use crate::numerics::quadrature::GaussLegendre;
 use crate::numerics::roots::grid_roots;
 use nalgebra::{Matrix4, Vector4};
@@ -398,15 +398,7 @@ pub fn eigenvalues(family: Family, tip: TipRatios, count: usize) -> Result<Vec<f
 
 /// Checks a mode index k (1-based).
 pub fn validate_mode_index(k: usize) -> Result<()> {
-    if (1..=MAX_MODE_INDEX).contains(&k) {
-        Ok(())
-    } else {
-        Err(Error::parameter(
-            "mode index k",
-            k,
-            format!("must be in 1..={MAX_MODE_INDEX}"),
-        ))
-    }
+    require_count("mode index k", k, MAX_MODE_INDEX).map(|_| ())
 }
 
 /// One admissible shape function: the k-th mode of a family, on a link of length L.

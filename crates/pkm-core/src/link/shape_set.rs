@@ -5,7 +5,7 @@
 use super::shape::{
     Direction, Family, MAX_MODE_INDEX, ShapeFunction, TipRatios, validate_mode_index,
 };
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, require_count};
 use serde::Serialize;
 use std::fmt;
 
@@ -166,15 +166,7 @@ impl ShapeSet {
 
 /// Checks a number of shapes per direction p ∈ 1..=6.
 pub fn validate_modes(p: usize) -> Result<()> {
-    if (1..=MAX_MODES).contains(&p) {
-        Ok(())
-    } else {
-        Err(Error::parameter(
-            "modes",
-            p,
-            format!("must be in 1..={MAX_MODES}"),
-        ))
-    }
+    require_count("modes", p, MAX_MODES).map(|_| ())
 }
 
 /// Largest number of shapes per direction and link.

@@ -37,7 +37,7 @@ use super::classify::{ModeClass, classify};
 use super::constraints::{Constraints, Row};
 use super::frame::{FrameElement, FrameSection, Mat12, NODE_DOFS, Vec12};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use pkm_core::error::{Error, Result, require_non_negative};
+use pkm_core::error::{Error, Result, require_count, require_non_negative};
 use pkm_core::link::LinkProperties;
 use pkm_core::mechanism::chain::ChainFrame;
 use pkm_core::mechanism::rotation::cardan_angles;
@@ -153,13 +153,7 @@ impl MachineFeOptions {
             ));
         }
         self.masses.validate()?;
-        if !(1..=MAX_ELEMENTS).contains(&self.elements) {
-            return Err(Error::parameter(
-                "elements",
-                self.elements,
-                format!("must be in 1..={MAX_ELEMENTS}"),
-            ));
-        }
+        require_count("elements", self.elements, MAX_ELEMENTS)?;
         if let Some(s) = self.servo {
             require_non_negative("servo.Kp_theta", s.kp_theta)?;
             require_non_negative("servo.Kp_d", s.kp_d)?;
