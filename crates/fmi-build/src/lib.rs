@@ -113,18 +113,8 @@ pub fn static_unwinder() {
     println!("cargo:rustc-link-search=native={}", dir.display());
 }
 
-/// The DefaultExperiment of the XML.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DefaultExperiment {
-    /// startTime (s).
-    pub start: f64,
-    /// stopTime (s).
-    pub stop: f64,
-    /// stepSize (s).
-    pub step: f64,
-    /// tolerance.
-    pub tolerance: f64,
-}
+/// The DefaultExperiment of the XML: the generic layer's, which the generated table holds.
+pub use fmi_export::description::DefaultExperiment;
 
 /// A parsed and checked model description.
 #[derive(Debug, Clone)]
