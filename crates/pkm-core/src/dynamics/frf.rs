@@ -50,7 +50,7 @@
 //! correction below the cut-off (at a 1 kHz cut-off: 2.1 % → 0.31 % worst error up to
 //! 500 Hz, `tests/frf.rs`); without it the model is strictly proper (y = C x).
 
-use super::modal::{ActuatorCondition, Linearization, linearize};
+use super::modal::{ActuatorCondition, Linearization, linearize, principal_submatrix};
 use super::model::MachineModel;
 use crate::error::{Error, Result};
 use crate::mechanism::ACTUATED;
@@ -220,22 +220,13 @@ impl ToolPointSystem {
         condition: ActuatorCondition,
     ) -> Result<Self> {
         let n = lin.mass.nrows();
-        let coordinates: Vec<usize> = match condition {
-            ActuatorCondition::Locked => (ACTUATED..n).collect(),
-            ActuatorCondition::Servo => {
-                if !model.params.servo.enabled {
-                    return Err(Error::parameter(
-                        "servo.enabled",
-                        false,
-                        "the closed-loop tool-point FRF needs the servo (or lock the actuators)",
-                    ));
-                }
-                (0..n).collect()
-            }
-        };
+        let coordinates = condition.moving_coordinates(
+            model,
+            n,
+            "the closed-loop tool-point FRF needs the servo (or lock the actuators)",
+        )?;
         let k = coordinates.len();
-        let sub =
-            |m: &DMatrix<f64>| DMatrix::from_fn(k, k, |a, b| m[(coordinates[a], coordinates[b])]);
+        let sub = |m: &DMatrix<f64>| principal_submatrix(m, &coordinates);
         let raw_c = sub(&lin.damping);
         let damping = (&raw_c + raw_c.transpose()) * 0.5;
         let damping_asymmetry = if raw_c.amax() > 0.0 {

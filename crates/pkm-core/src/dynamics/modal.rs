@@ -24,6 +24,33 @@ pub enum ActuatorCondition {
     Servo,
 }
 
+impl ActuatorCondition {
+    /// The coordinates (of n) that move under this condition: q_f with the actuators
+    /// locked, all with the servo, which must then be enabled (else the error, with
+    /// `without_servo` as its reason).
+    pub fn moving_coordinates(
+        self,
+        model: &MachineModel,
+        n: usize,
+        without_servo: &str,
+    ) -> Result<Vec<usize>> {
+        match self {
+            ActuatorCondition::Locked => Ok((ACTUATED..n).collect()),
+            ActuatorCondition::Servo => {
+                if !model.params.servo.enabled {
+                    return Err(Error::parameter("servo.enabled", false, without_servo));
+                }
+                Ok((0..n).collect())
+            }
+        }
+    }
+}
+
+/// The rows and columns `keep` of the square matrix m.
+pub(crate) fn principal_submatrix(m: &DMatrix<f64>, keep: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(keep.len(), keep.len(), |a, b| m[(keep[a], keep[b])])
+}
+
 /// The linearisation at an equilibrium.
 #[derive(Debug, Clone)]
 pub struct Linearization {
@@ -129,22 +156,12 @@ impl Linearization {
         condition: ActuatorCondition,
     ) -> Result<MachineModes> {
         let n = self.mass.nrows();
-        let keep: Vec<usize> = match condition {
-            ActuatorCondition::Locked => (ACTUATED..n).collect(),
-            ActuatorCondition::Servo => {
-                if !model.params.servo.enabled {
-                    return Err(Error::parameter(
-                        "servo.enabled",
-                        false,
-                        "the closed-loop modes need the servo (or lock the actuators)",
-                    ));
-                }
-                (0..n).collect()
-            }
-        };
-        let sub = |m: &DMatrix<f64>| {
-            DMatrix::from_fn(keep.len(), keep.len(), |a, b| m[(keep[a], keep[b])])
-        };
+        let keep = condition.moving_coordinates(
+            model,
+            n,
+            "the closed-loop modes need the servo (or lock the actuators)",
+        )?;
+        let sub = |m: &DMatrix<f64>| principal_submatrix(m, &keep);
         let (ms, ks) = (sub(&self.mass), sub(&self.stiffness));
         let eig = generalized_symmetric(&ks, &ms)?;
         let two_pi = 2.0 * std::f64::consts::PI;
