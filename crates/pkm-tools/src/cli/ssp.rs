@@ -185,6 +185,15 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// What [`tags`] skips, (opening, closing): comments, processing instructions, CDATA
+/// sections, then the DOCTYPE (`<!`, last).
+const SKIPPED: [(&str, &str); 4] = [
+    ("<!--", "-->"),
+    ("<?", "?>"),
+    ("<![CDATA[", "]]>"),
+    ("<!", ">"),
+];
+
 /// The tags of `xml` in document order (comments, processing instructions, the DOCTYPE
 /// and CDATA sections skipped; text content ignored: a model description keeps
 /// everything in attributes).
@@ -200,20 +209,8 @@ fn tags(xml: &str) -> std::result::Result<Vec<Tag>, String> {
                 .map(|e| start + e + close.len())
                 .ok_or_else(|| format!("unterminated '{}' at byte {start}", &rest[..2]))
         };
-        if rest.starts_with("<!--") {
-            pos = skip_to("-->")?;
-            continue;
-        }
-        if rest.starts_with("<?") {
-            pos = skip_to("?>")?;
-            continue;
-        }
-        if rest.starts_with("<![CDATA[") {
-            pos = skip_to("]]>")?;
-            continue;
-        }
-        if rest.starts_with("<!") {
-            pos = skip_to(">")?;
+        if let Some((_, close)) = SKIPPED.iter().find(|(open, _)| rest.starts_with(open)) {
+            pos = skip_to(close)?;
             continue;
         }
         // A tag: scan to the '>' outside quotes.
