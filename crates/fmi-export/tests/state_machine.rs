@@ -1073,7 +1073,7 @@ fn refused_values_name_the_variable_and_change_nothing() {
 /// k = 1e308, u = −1e308 overflows to −∞ (the model does not check it; the layer does).
 #[test]
 fn a_value_that_is_not_finite_is_refused_where_it_is_handed_out() {
-    let mut f = Fmu::new();
+    let f = Fmu::new();
     assert_eq!(f.set_real(VK, 1e308), FMI2_OK);
     assert_eq!(
         c::fmi2SetupExperiment(f.c, FMI2_TRUE, 1e-6, 0.0, FMI2_FALSE, 0.0),
