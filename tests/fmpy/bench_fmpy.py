@@ -4,7 +4,8 @@ interval to 8e-5 s so as to record at most 1000 points) and with the DefaultExpe
 step 1e-5 s and 1e-4 s and the paper's impulse on F_tool, for solver.method = radau,
 linearized and auto.
 
-usage: python tests/fmpy/bench_fmpy.py [--repeat N]
+usage: python tests/fmpy/bench_fmpy.py [--repeat N] [--fmu PATH] (default
+target/fmu/PkmFlex.fmu; another build, e.g. of an earlier commit, for a side-by-side run)
 """
 import argparse
 import time
@@ -27,8 +28,9 @@ def best(run, repeat):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--fmu", default=None, help="the FMU (default target/fmu/PkmFlex.fmu)")
     args = ap.parse_args()
-    fmu = str(require_fmu())
+    fmu = args.fmu or str(require_fmu())
     def impulse(method, h):
         return lambda: fmpy.simulate_fmu(fmu, input=impulse_signal(), output_interval=h,
                                          output=TOOL_DR,
@@ -55,7 +57,12 @@ def main():
         cases.append((f"{name}: 1 s milling-like F_tool (400 Hz), step 1e-4 s, extracted FMU",
                       milling(method)))
     for label, run in cases:
-        wall, r = best(run, args.repeat)
+        try:
+            wall, r = best(run, args.repeat)
+        except fmpy.fmi1.FMICallException as e:
+            # An FMU of an earlier commit may not have every method (auto came in issue 10).
+            print(f"{label}: refused by this FMU ({e})")
+            continue
         simulated = r["time"][-1] - r["time"][0]
         print(f"{label}: {len(r) - 1} communication steps, {wall:.3f} s wall for "
               f"{simulated:g} s simulated: real-time factor {simulated / wall:.3f} "
