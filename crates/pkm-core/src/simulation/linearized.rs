@@ -746,13 +746,15 @@ pub fn bounded_exp(m: &DMatrix<f64>) -> std::result::Result<DMatrix<f64>, String
 mod tests {
     use super::*;
 
-    /// A damped oscillator x'' + 2ζω x' + ω² x = w (linear: the method is exact).
-    struct Oscillator {
-        omega: f64,
-        zeta: f64,
+    /// A one-degree-of-freedom plant x'' = a(x, x', w) with the output `gain`·x and the
+    /// finite-difference steps `steps`.
+    struct SecondOrder<A: Fn(f64, f64, f64) -> f64> {
+        acceleration: A,
+        gain: f64,
+        steps: [f64; 2],
     }
 
-    impl Plant for Oscillator {
+    impl<A: Fn(f64, f64, f64) -> f64> Plant for SecondOrder<A> {
         fn state_dim(&self) -> usize {
             2
         }
@@ -767,52 +769,40 @@ mod tests {
         }
         fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
             dy[0] = y[1];
-            dy[1] = w[0] - 2.0 * self.zeta * self.omega * y[1] - self.omega * self.omega * y[0];
+            dy[1] = (self.acceleration)(y[0], y[1], w[0]);
             Ok(())
         }
         fn outputs(&mut self, y: &[f64], _w: &[f64], out: &mut [f64]) -> Result<()> {
-            out[0] = 3.0 * y[0];
+            out[0] = self.gain * y[0];
             Ok(())
         }
         fn state_steps(&self) -> Vec<f64> {
-            vec![1e-4, 1e-2]
+            self.steps.to_vec()
         }
     }
 
-    /// A pendulum θ'' = −(g/l) sin θ + w (nonlinear).
-    struct Pendulum;
+    /// A damped oscillator x'' + 2ζω x' + ω² x = w (linear: the method is exact), output 3 x.
+    fn oscillator(omega: f64, zeta: f64) -> impl Plant {
+        SecondOrder {
+            acceleration: move |x, v, w| w - 2.0 * zeta * omega * v - omega * omega * x,
+            gain: 3.0,
+            steps: [1e-4, 1e-2],
+        }
+    }
 
-    impl Plant for Pendulum {
-        fn state_dim(&self) -> usize {
-            2
-        }
-        fn input_dim(&self) -> usize {
-            1
-        }
-        fn output_dim(&self) -> usize {
-            1
-        }
-        fn configuration_dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
-            dy[0] = y[1];
-            dy[1] = -9.81 * y[0].sin() + w[0];
-            Ok(())
-        }
-        fn outputs(&mut self, y: &[f64], _w: &[f64], out: &mut [f64]) -> Result<()> {
-            out[0] = y[0];
-            Ok(())
-        }
-        fn state_steps(&self) -> Vec<f64> {
-            vec![1e-5, 1e-5]
+    /// A pendulum θ'' = −(g/l) sin θ + w (nonlinear), output θ.
+    fn pendulum() -> impl Plant {
+        SecondOrder {
+            acceleration: |x: f64, _, w| -9.81 * x.sin() + w,
+            gain: 1.0,
+            steps: [1e-5, 1e-5],
         }
     }
 
     #[test]
     fn exact_for_a_linear_oscillator_with_ramped_input() {
         let (omega, zeta) = (2.0 * std::f64::consts::PI * 50.0, 0.02);
-        let mut plant = Oscillator { omega, zeta };
+        let mut plant = oscillator(omega, zeta);
         let opts = LinearizedOptions {
             refresh_distance: 1.0,
             ..Default::default()
@@ -857,7 +847,7 @@ mod tests {
         let mut y = vec![1e-3, 0.0];
         for _ in 0..2000 {
             assert!(
-                s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h)
+                s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], h)
                     .unwrap()
                     .is_none()
             );
@@ -877,7 +867,7 @@ mod tests {
         let mut y = vec![1.0, 0.0];
         let mut fired = 0;
         for _ in 0..500 {
-            if s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h)
+            if s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], h)
                 .unwrap()
                 .is_some()
             {
@@ -905,11 +895,12 @@ mod tests {
         // point within the time tolerance had cached a propagator for h = 0.
         let mut s = LinearizedStepper::new(LinearizedOptions::default()).unwrap();
         let mut y = vec![1e-3, 0.0];
-        s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], 1e-3).unwrap();
+        s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], 1e-3)
+            .unwrap();
         let (y1, cached) = (y.clone(), s.propagators.len());
         for h in [0.0, -1e-18] {
             assert_eq!(
-                s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h).unwrap(),
+                s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], h).unwrap(),
                 None
             );
         }
@@ -928,7 +919,7 @@ mod tests {
         .unwrap();
         let mut y = vec![1.0, 0.0];
         for _ in 0..1000 {
-            s.step(&mut Pendulum, &mut y, &[0.0], &[0.0], h).unwrap();
+            s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], h).unwrap();
         }
         // Reference by RK4 with a small step.
         let (mut th, mut om) = (1.0f64, 0.0f64);

@@ -5,7 +5,7 @@
 use super::linearized::Plant;
 use super::outputs::{KINEMATIC_OUTPUTS, Outputs};
 use super::reference::Reference;
-use crate::dynamics::model::{Loads, MachineModel, Workspace};
+use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::servo::ServoTarget;
 use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
@@ -74,6 +74,31 @@ impl std::ops::Deref for PlantInputs {
 }
 
 impl<'a> MachinePlant<'a> {
+    /// dy = F(y, w) = (u, u̇) of eq. (18); returns q and the motion of the evaluation
+    /// (for the outputs).
+    fn evaluate(
+        &mut self,
+        y: &[f64],
+        w: &[f64],
+        dy: &mut [f64],
+    ) -> Result<(Vec<f64>, MotionSnapshot)> {
+        let n = self.model.dofs();
+        let q = self.coordinates(y);
+        let (u, u_dot) = (&y[n..], &mut dy[n..]);
+        let target = self.target(w);
+        let motion = self.model.accelerations_with(
+            &q,
+            u,
+            &Loads::from_array(w),
+            &target,
+            &mut self.dep,
+            self.ws,
+            u_dot,
+        )?;
+        dy[..n].copy_from_slice(&y[n..]);
+        Ok((q, motion))
+    }
+
     /// The plant of `model` (with a commanded motion: its servo reference).
     pub fn new(
         model: &'a MachineModel,
@@ -135,22 +160,7 @@ impl Plant for MachinePlant<'_> {
     }
 
     fn rhs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64]) -> Result<()> {
-        let n = self.model.dofs();
-        let q = self.coordinates(y);
-        let mut u_dot = vec![0.0; n];
-        let target = self.target(w);
-        self.model.accelerations_with(
-            &q,
-            &y[n..],
-            &Loads::from_array(w),
-            &target,
-            &mut self.dep,
-            self.ws,
-            &mut u_dot,
-        )?;
-        dy[..n].copy_from_slice(&y[n..]);
-        dy[n..].copy_from_slice(&u_dot);
-        Ok(())
+        self.evaluate(y, w, dy).map(|_| ())
     }
 
     fn outputs(&mut self, y: &[f64], w: &[f64], out: &mut [f64]) -> Result<()> {
@@ -159,25 +169,11 @@ impl Plant for MachinePlant<'_> {
     }
 
     fn rhs_outputs(&mut self, y: &[f64], w: &[f64], dy: &mut [f64], out: &mut [f64]) -> Result<()> {
-        let n = self.model.dofs();
-        let q = self.coordinates(y);
-        let u = &y[n..];
-        let mut u_dot = vec![0.0; n];
-        let target = self.target(w);
-        let motion = self.model.accelerations_with(
-            &q,
-            u,
-            &Loads::from_array(w),
-            &target,
-            &mut self.dep,
-            self.ws,
-            &mut u_dot,
-        )?;
+        let (q, motion) = self.evaluate(y, w, dy)?;
+        let u = &y[self.model.dofs()..];
         let rigid = self.model.rigid_pose(&q, self.ws)?;
         let o = Outputs::compute(self.model, &q, u, &self.dep, &rigid, &motion, self.ws)?;
         out.copy_from_slice(&o.to_array()[..KINEMATIC_OUTPUTS]);
-        dy[..n].copy_from_slice(u);
-        dy[n..].copy_from_slice(&u_dot);
         Ok(())
     }
 
