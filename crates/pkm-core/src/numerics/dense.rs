@@ -6,8 +6,8 @@
 //! because they visit four columns per pass over y (one load and store of y instead of
 //! four) and skip blocks of columns with x_c = 0, and the compiler vectorises over i: two rows
 //! at a time with the x86-64 baseline (SSE2), four where the processor has AVX (checked
-//! at run time). Neither uses fused multiply–add, so both round alike and an FMU gives
-//! the same bits on every x86-64 processor.
+//! at run time). Neither uses fused multiply–add, so both round alike: the same bits
+//! with and without AVX.
 
 /// y ← y + A x for the column-major A of `y.len()` rows and `x.len()` columns; a block
 /// of four columns with x_c = 0 for all four is skipped (it adds nothing but, at most,
