@@ -117,10 +117,13 @@ mod tests {
                 x[4..8].fill(0.0);
             }
             let y0 = values(rows, 99);
-            let (mut fast, mut plain) = (y0.clone(), y0);
+            let (mut fast, mut plain, mut baseline) = (y0.clone(), y0.clone(), y0);
             add_matrix_vector(&mut fast, &a, &x);
             column_by_column(&mut plain, &a, &x);
+            // The x86-64 baseline path, also where the processor has AVX.
+            add_matrix_vector_body(&mut baseline, &a, &x);
             assert_eq!(fast, plain, "{rows} × {cols}");
+            assert_eq!(baseline, plain, "{rows} × {cols}, baseline path");
         }
     }
 
