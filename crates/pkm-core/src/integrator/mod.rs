@@ -16,6 +16,7 @@
 
 pub mod dense_lu;
 pub mod explicit_rk;
+pub mod iteration_matrix;
 pub mod radau5;
 pub mod test_problems;
 
@@ -34,6 +35,13 @@ pub trait OdeSystem {
     /// singularity): the integrator rejects the step and retries with a smaller one,
     /// and reports a failure if that keeps happening.
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), String>;
+    /// Whether the system is of second order, y = (x, v) with x' = v exactly (n even,
+    /// the first n/2 components of f are the last n/2 of y). Radau then solves its
+    /// Newton systems in the reduced size n/2 (`iteration_matrix`) and evaluates only
+    /// the lower half of a finite-difference Jacobian's rows; the upper half is [0, I].
+    fn second_order(&self) -> bool {
+        false
+    }
     /// Optional analytic Jacobian ∂f/∂y, written column-major into `jac` (n*n), where
     /// `f` = f(t, y) is given for convenience.
     /// Return None to let the integrator use forward finite differences

@@ -32,7 +32,7 @@
 // The method coefficients are quoted with the digits of their published sources.
 #![allow(clippy::excessive_precision)]
 
-use super::dense_lu::DenseLu;
+use super::iteration_matrix::{Form, IterationMatrices};
 use super::{
     Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
     check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
@@ -169,10 +169,14 @@ pub struct Radau5 {
     // --- per-step state and workspace ---
     /// `jac` was evaluated at the start point of the current step (RADAU5's `CALJAC`).
     jac_fresh: bool,
-    /// LU of (γ/h) I − J.
-    lu_real: DenseLu<f64>,
-    /// LU of ((α + iβ)/h) I − J.
-    lu_cplx: DenseLu<Complex<f64>>,
+    /// LU of (γ/h) I − J and ((α + iβ)/h) I − J, full or reduced.
+    lu: IterationMatrices,
+    /// The form of the current factors.
+    lu_form: Form,
+    /// The factors for `lu_h` are in `lu` (false after a restore: they are rebuilt, for
+    /// `lu_h` exactly and in the form of the system, before their first use and not
+    /// counted as a new decomposition).
+    lu_built: bool,
     /// f(t, y) at the start of the step.
     f0: Vec<f64>,
     /// f at the end point of the step (the next f0), and scratch.
@@ -230,8 +234,9 @@ impl Radau5 {
             lu_h: 0.0,
             stats: StepStats::default(),
             jac_fresh: false,
-            lu_real: DenseLu::new(n),
-            lu_cplx: DenseLu::new(n),
+            lu: IterationMatrices::new(n),
+            lu_form: Form::Full,
+            lu_built: false,
             f0: vec![0.0; n],
             fnew: vec![0.0; n],
             z: vec![0.0; 3 * n],
@@ -325,9 +330,7 @@ impl Radau5 {
                 self.reset();
                 return Err(underflow(*t, h_try, &last_failure));
             }
-            let remaining = t_end - *t;
-            let last = remaining <= 1.0001 * h_try && remaining <= hmax;
-            let h = if last { remaining } else { h_try };
+            let (h, last) = equal_step(t_end - *t, h_try, hmax);
             call.steps += 1;
             let failure = match self.attempt(sys, *t, y, h, call)? {
                 Attempt::Converged { err, newt, theta } => {
@@ -340,7 +343,8 @@ impl Radau5 {
                         } else {
                             h / quot_raw.clamp(FACR, FACL)
                         };
-                        self.after_unsuccessful();
+                        // Newton converged: J is as good as after an accepted step.
+                        self.after_unsuccessful(theta <= self.opts.jac_recompute_theta);
                         call.rejected += 1;
                         continue;
                     }
@@ -358,14 +362,14 @@ impl Radau5 {
                             self.accept(y, h, theta, last);
                             *t = if last { t_end } else { *t + h };
                             call.accepted += 1;
-                            self.h = self.next_step(h, h_try, err, quot_raw, last);
+                            self.h = self.next_step(h, h_try, err, quot_raw);
                             None
                         }
                     }
                 }
                 Attempt::Shrink(factor) => {
                     self.h = h * factor;
-                    self.after_unsuccessful();
+                    self.after_unsuccessful(false);
                     call.rejected += 1;
                     continue;
                 }
@@ -387,7 +391,7 @@ impl Radau5 {
                         return Err(repeated_failure(*t, h, &f));
                     }
                     self.h = 0.5 * h;
-                    self.after_unsuccessful();
+                    self.after_unsuccessful(false);
                     last_failure = Some(f);
                 }
             }
@@ -415,10 +419,13 @@ impl Radau5 {
     }
 
     /// Bookkeeping after an attempt that was not accepted: a Jacobian not evaluated at this
-    /// point is re-evaluated before the retry.
-    fn after_unsuccessful(&mut self) {
+    /// point is re-evaluated before the retry, unless `keep_jacobian` (the attempt failed
+    /// the error test only, after a Newton iteration that contracted by at most
+    /// `jac_recompute_theta`: the criterion that keeps J after an accepted step; RADAU5
+    /// re-evaluates J after every rejection, here n + 1 right-hand sides).
+    fn after_unsuccessful(&mut self, keep_jacobian: bool) {
         self.reject = true;
-        if !self.jac_fresh {
+        if !self.jac_fresh && !keep_jacobian {
             self.jac_valid = false;
         }
     }
@@ -451,12 +458,12 @@ impl Radau5 {
 
     /// Step size after an accepted step of size `h` (`h_try` before shortening to t_end)
     /// with error `err`, from the controller quotient h/h_new = `quot_raw` (before limiting).
-    fn next_step(&mut self, h: f64, h_try: f64, err: f64, quot_raw: f64, last: bool) -> f64 {
+    fn next_step(&mut self, h: f64, h_try: f64, err: f64, quot_raw: f64) -> f64 {
         let mut hnew = nan_min(h / quot_raw.clamp(FACR, FACL), self.opts.max_step);
-        if last && h < h_try {
-            // The step was shortened to hit t_end: do not let that shrink the next one, as
-            // far as the error estimate supports the step size tried before (an error at
-            // its floor says nothing about larger steps).
+        if h < h_try {
+            // The step was shortened to reach t_end in equal steps: do not let that shrink
+            // the next one, as far as the error estimate supports the step size tried
+            // before (an error at its floor says nothing about larger steps).
             let h_est = if err <= ERR_FLOOR {
                 h_try
             } else {
@@ -469,8 +476,9 @@ impl Radau5 {
         }
         self.reject = false;
         let qt = hnew / h;
-        if !last && self.jac_valid && (QUOT1..=QUOT2).contains(&qt) {
-            // Keep h, and with it the LU factors.
+        if self.jac_valid && (QUOT1..=QUOT2).contains(&qt) {
+            // Keep h, and with it the LU factors (also across the end of the call: the
+            // next call divides its interval into steps of this size again).
             hnew = h;
         }
         hnew
@@ -486,12 +494,24 @@ impl Radau5 {
         h: f64,
         call: &mut StepStats,
     ) -> Result<Attempt> {
+        let form = if sys.second_order() && self.lu.supports(Form::SecondOrder) {
+            Form::SecondOrder
+        } else {
+            Form::Full
+        };
         if !self.jac_valid {
-            self.compute_jacobian(sys, t, y, call)?;
+            self.compute_jacobian(sys, t, y, form, call)?;
         }
-        if !(self.lu_h > 0.0 && (h - self.lu_h).abs() <= LU_REUSE_REL * self.lu_h) {
-            call.lu_decomps += 1;
-            if self.decompose(h).is_err() {
+        let same_h = self.lu_h > 0.0 && (h - self.lu_h).abs() <= LU_REUSE_REL * self.lu_h;
+        if !(same_h && self.lu_built && self.lu_form == form) {
+            // Factors restored for this h are rebuilt as they were (the form is the
+            // system's, as when they were first built): not a new decomposition.
+            let restored = same_h && !self.lu_built;
+            if !restored {
+                call.lu_decomps += 1;
+            }
+            let h_lu = if same_h { self.lu_h } else { h };
+            if self.decompose(h_lu, form).is_err() {
                 return Ok(Attempt::Failed(StepFailure::Singular));
             }
         }
@@ -509,12 +529,14 @@ impl Radau5 {
     }
 
     /// J = ∂f/∂y at (t, y): analytic if the system provides it, else forward differences
-    /// with increments √(u·max(1e-5, |y_i|)) (RADAU5). A failure here is fatal.
+    /// with increments √(u·max(1e-5, |y_i|)) (RADAU5); for a second-order system the
+    /// upper half of the rows is the exact [0, I]. A failure here is fatal.
     fn compute_jacobian(
         &mut self,
         sys: &mut impl OdeSystem,
         t: f64,
         y: &[f64],
+        form: Form,
         call: &mut StepStats,
     ) -> Result<()> {
         let n = self.n;
@@ -550,6 +572,13 @@ impl Radau5 {
                     for ((c, fp), f) in col.iter_mut().zip(&self.fnew).zip(&self.f0) {
                         *c = (fp - f) / delta;
                     }
+                    if form == Form::SecondOrder {
+                        let m = n / 2;
+                        col[..m].fill(0.0);
+                        if j >= m {
+                            col[j - m] = 1.0;
+                        }
+                    }
                 }
             }
         }
@@ -560,27 +589,23 @@ impl Radau5 {
         Ok(())
     }
 
-    /// LU factors of (γ/h) I − J and ((α + iβ)/h) I − J.
-    fn decompose(&mut self, h: f64) -> std::result::Result<(), super::dense_lu::Singular> {
-        let n = self.n;
+    /// LU factors of (γ/h) I − J and ((α + iβ)/h) I − J in `form`.
+    fn decompose(
+        &mut self,
+        h: f64,
+        form: Form,
+    ) -> std::result::Result<(), super::dense_lu::Singular> {
         self.lu_h = 0.0;
-        let e1 = self.lu_real.matrix_mut();
-        for (e, j) in e1.iter_mut().zip(&self.jac) {
-            *e = -j;
-        }
-        for i in 0..n {
-            e1[i + i * n] += GAMMA / h;
-        }
-        let e2 = self.lu_cplx.matrix_mut();
-        for (e, j) in e2.iter_mut().zip(&self.jac) {
-            *e = Complex::new(-j, 0.0);
-        }
-        for i in 0..n {
-            e2[i + i * n] += Complex::new(ALPHA / h, BETA / h);
-        }
-        self.lu_real.factor()?;
-        self.lu_cplx.factor()?;
+        self.lu_built = false;
+        self.lu.factor(
+            &self.jac,
+            GAMMA / h,
+            Complex::new(ALPHA / h, BETA / h),
+            form,
+        )?;
         self.lu_h = h;
+        self.lu_form = form;
+        self.lu_built = true;
         Ok(())
     }
 
@@ -648,8 +673,8 @@ impl Radau5 {
                     ti(2) - alphn * w3 - betan * w2,
                 );
             }
-            self.lu_real.solve(&mut self.fz[..n]);
-            self.lu_cplx.solve(&mut self.cz);
+            self.lu.solve_real(&self.jac, &mut self.fz[..n]);
+            self.lu.solve_cplx(&self.jac, &mut self.cz);
             let mut sum = 0.0;
             for i in 0..n {
                 self.fz[n + i] = self.cz[i].re;
@@ -726,7 +751,7 @@ impl Radau5 {
             self.err_rhs[i] = r;
             self.err_vec[i] = r + self.f0[i];
         }
-        self.lu_real.solve(&mut self.err_vec);
+        self.lu.solve_real(&self.jac, &mut self.err_vec);
         let mut err = scaled_rms(&self.err_vec, &self.scal);
         if err >= 1.0 && (self.first || self.reject) {
             for ((yt, yi), e) in self.ytmp.iter_mut().zip(y).zip(&self.err_vec) {
@@ -737,7 +762,7 @@ impl Radau5 {
                 for ((e, f), r) in self.err_vec.iter_mut().zip(&self.fnew).zip(&self.err_rhs) {
                     *e = f + r;
                 }
-                self.lu_real.solve(&mut self.err_vec);
+                self.lu.solve_real(&self.jac, &mut self.err_vec);
                 err = scaled_rms(&self.err_vec, &self.scal);
             }
         }
@@ -832,19 +857,35 @@ impl Radau5 {
         self.stats = m.stats;
         self.jac_fresh = false;
         self.lu_h = 0.0;
+        self.lu_built = false;
         self.jac_valid = false;
         if let Some(j) = &m.jacobian {
             self.jac.copy_from_slice(j);
             self.jac_valid = true;
-            if m.lu_h > 0.0 && self.decompose(m.lu_h).is_err() {
-                return Err(Error::Integrator(format!(
-                    "the restored iteration matrix (h = {:e}) is singular",
-                    m.lu_h
-                )));
-            }
+            // The factors are rebuilt for lu_h at their first use, in the form of the
+            // system then integrated (a singular one makes that attempt fail and retry).
+            self.lu_h = m.lu_h;
         }
         Ok(())
     }
+}
+
+/// The step toward t_end, `remaining` ahead, for a proposal `h_try` (≤ `max_step`): the
+/// interval divided into k equal steps of at most 1.0001 h_try and `max_step`, and whether
+/// this is the last (k = 1). Equal steps keep one step size, and so one LU factorization,
+/// through a communication interval and from one interval to the next, where a step
+/// shortened to hit t_end would need factors of its own.
+fn equal_step(remaining: f64, h_try: f64, max_step: f64) -> (f64, bool) {
+    let mut k = (remaining / (1.0001 * h_try)).ceil().max(1.0);
+    if !k.is_finite() {
+        return (h_try, false);
+    }
+    let mut h = remaining / k;
+    if h > max_step {
+        k += 1.0;
+        h = remaining / k;
+    }
+    (if k == 1.0 { remaining } else { h }, k == 1.0)
 }
 
 /// √(Σ (v_i/s_i)² / n).
@@ -857,10 +898,9 @@ fn scaled_rms(v: &[f64], scal: &[f64]) -> f64 {
 /// Restoring it ([`Radau5::restore`]) into an integrator of the same dimension and options
 /// continues bit-identically.
 ///
-/// Serialized with every `f64` as its IEEE-754 bit pattern (`u64`), so that any serde format
-/// (JSON included) restores the values exactly.
+/// Its FMU-state form is [`StateBytes`] (every `f64` bit for bit); the serde derives
+/// serve `simulation::Snapshot`'s.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(into = "MemoryBits", from = "MemoryBits")]
 pub struct RadauMemory {
     /// Dimension n.
     pub dim: usize,
@@ -934,72 +974,12 @@ impl StateBytes for RadauMemory {
     }
 }
 
-/// Wire form of [`RadauMemory`]: f64 values as bit patterns.
-#[derive(Serialize, Deserialize)]
-struct MemoryBits {
-    dim: usize,
-    h: u64,
-    h_old: u64,
-    first: bool,
-    reject: bool,
-    faccon: u64,
-    h_acc: u64,
-    err_acc: u64,
-    cont: Vec<u64>,
-    jacobian: Option<Vec<u64>>,
-    jacobian_t: u64,
-    lu_h: u64,
-    stats: StepStats,
-}
-
-impl From<RadauMemory> for MemoryBits {
-    fn from(m: RadauMemory) -> Self {
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        MemoryBits {
-            dim: m.dim,
-            h: m.h.to_bits(),
-            h_old: m.h_old.to_bits(),
-            first: m.first,
-            reject: m.reject,
-            faccon: m.faccon.to_bits(),
-            h_acc: m.h_acc.to_bits(),
-            err_acc: m.err_acc.to_bits(),
-            cont: bits(&m.cont),
-            jacobian: m.jacobian.as_deref().map(bits),
-            jacobian_t: m.jacobian_t.to_bits(),
-            lu_h: m.lu_h.to_bits(),
-            stats: m.stats,
-        }
-    }
-}
-
-impl From<MemoryBits> for RadauMemory {
-    fn from(m: MemoryBits) -> Self {
-        let floats = |v: &[u64]| v.iter().map(|&b| f64::from_bits(b)).collect::<Vec<_>>();
-        RadauMemory {
-            dim: m.dim,
-            h: f64::from_bits(m.h),
-            h_old: f64::from_bits(m.h_old),
-            first: m.first,
-            reject: m.reject,
-            faccon: f64::from_bits(m.faccon),
-            h_acc: f64::from_bits(m.h_acc),
-            err_acc: f64::from_bits(m.err_acc),
-            cont: floats(&m.cont),
-            jacobian: m.jacobian.as_deref().map(floats),
-            jacobian_t: f64::from_bits(m.jacobian_t),
-            lu_h: f64::from_bits(m.lu_h),
-            stats: m.stats,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::integrator::AbsTol;
     use crate::integrator::test_problems::{
-        LinearOscillator, Polynomial, Robertson, StiffLinear, VanDerPol,
+        LinearOscillator, Polynomial, Robertson, SecondOrder, StiffLinear, VanDerPol,
     };
     use std::f64::consts::PI;
 
@@ -1149,6 +1129,41 @@ mod tests {
     /// y(2000) = (1.706167732170469, −0.8928097010248125e-3). Confirmed by
     /// `van_der_pol_reference_confirmed_by_tight_run`.
     const VDP_REF: [f64; 2] = [1.706167732170469, -0.8928097010248125];
+
+    #[test]
+    fn second_order_form_meets_the_same_reference() {
+        // The reduced Newton systems (n/2) solve the same equations as the full ones: the
+        // same error against VDP_REF, and nearly the same trajectory, with either Jacobian.
+        for analytic in [true, false] {
+            for (rtol, bound) in [(1e-6, 2e-6), (1e-10, 5e-10)] {
+                let sys = VanDerPol {
+                    mu: 1e6,
+                    analytic_jacobian: analytic,
+                };
+                let run = |sys: &mut dyn FnMut(&mut Radau5, &mut f64, &mut [f64; 2])| {
+                    let mut r = radau(2, rtol, rtol);
+                    let (mut t, mut y) = (0.0, [2.0, 0.0]);
+                    sys(&mut r, &mut t, &mut y);
+                    (y, r.stats())
+                };
+                let (y_full, s_full) = run(&mut |r, t, y| {
+                    r.integrate(&mut sys.clone(), t, y, 2.0).unwrap();
+                });
+                let (y_red, s_red) = run(&mut |r, t, y| {
+                    r.integrate(&mut SecondOrder(sys.clone()), t, y, 2.0)
+                        .unwrap();
+                });
+                let err = max_diff(&y_red, &VDP_REF);
+                assert!(
+                    err < bound,
+                    "analytic {analytic}, rtol {rtol:e}: error {err:e}"
+                );
+                assert!(max_diff(&y_red, &y_full) < bound, "{y_red:?} vs {y_full:?}");
+                let ratio = s_red.steps as f64 / s_full.steps as f64;
+                assert!((0.9..1.1).contains(&ratio), "{s_red:?} vs {s_full:?}");
+            }
+        }
+    }
 
     #[test]
     fn van_der_pol_mu_1e6_against_reference_with_few_steps() {
@@ -1740,17 +1755,28 @@ mod tests {
         assert_eq!(r.suggested_step().unwrap(), h);
     }
 
-    /// Integrates Van der Pol μ = 1e3 (finite-difference Jacobian) in calls of 0.01 to `t_end`,
-    /// recording y after each call.
-    fn run_calls(r: &mut Radau5, t: &mut f64, y: &mut [f64; 2], t_end: f64) -> Vec<Vec<u64>> {
-        let mut sys = VanDerPol {
+    /// Integrates Van der Pol μ = 1e3 (finite-difference Jacobian; declared of second
+    /// order or not) in calls of 0.01 to `t_end`, recording y after each call.
+    fn run_calls(
+        r: &mut Radau5,
+        t: &mut f64,
+        y: &mut [f64; 2],
+        t_end: f64,
+        second_order: bool,
+    ) -> Vec<Vec<u64>> {
+        let sys = VanDerPol {
             mu: 1e3,
             analytic_jacobian: false,
         };
         let mut out = Vec::new();
         while *t < t_end {
             let t_next = (*t + 0.01).min(t_end);
-            r.integrate(&mut sys, t, y, t_next).unwrap();
+            if second_order {
+                r.integrate(&mut SecondOrder(sys.clone()), t, y, t_next)
+            } else {
+                r.integrate(&mut sys.clone(), t, y, t_next)
+            }
+            .unwrap();
             out.push(bits(y.as_slice()));
         }
         out
@@ -1758,44 +1784,65 @@ mod tests {
 
     #[test]
     fn snapshot_and_restore_are_bit_exact() {
-        let opts = RadauOptions::with_tolerances(1e-7, 1e-7);
-        let mut r = Radau5::new(2, opts.clone()).unwrap();
-        let (mut t, mut y) = (0.0, [2.0, 0.0]);
-        run_calls(&mut r, &mut t, &mut y, 0.37);
-        let (t1, y1) = (t, y);
-        let snapshot = r.clone();
-        let memory = r.memory();
-        assert!(memory.jacobian.is_some() || memory.lu_h == 0.0);
-        let json = serde_json::to_string(&memory).unwrap();
+        for second_order in [false, true] {
+            let run = |r: &mut Radau5, t: &mut f64, y: &mut [f64; 2], t_end: f64| {
+                run_calls(r, t, y, t_end, second_order)
+            };
+            // J kept as the simulator keeps it, so that the memory holds factors to rebuild.
+            let opts = RadauOptions {
+                jac_recompute_theta: 0.1,
+                ..RadauOptions::with_tolerances(1e-7, 1e-7)
+            };
+            let mut r = Radau5::new(2, opts.clone()).unwrap();
+            let (mut t, mut y) = (0.0, [2.0, 0.0]);
+            run(&mut r, &mut t, &mut y, 0.37);
+            // Snapshot at the first call end from 0.37 on that keeps J and its factors.
+            while r.memory().lu_h == 0.0 {
+                assert!(t < 1.0, "no call end with LU factors");
+                let t_next = t + 0.01;
+                run(&mut r, &mut t, &mut y, t_next);
+            }
+            let (t1, y1) = (t, y);
+            let snapshot = r.clone();
+            let memory = r.memory();
+            assert!(memory.jacobian.is_some());
+            let mut w = ByteWriter::new();
+            memory.write(&mut w);
+            let bytes = w.into_bytes();
 
-        let reference = run_calls(&mut r, &mut t, &mut y, 1.5);
-        let memory_end = r.memory();
-        let stats_end = r.stats();
-        assert!(reference.len() > 100);
+            let reference = run(&mut r, &mut t, &mut y, 1.5);
+            let memory_end = r.memory();
+            let stats_end = r.stats();
+            assert!(reference.len() > 100);
 
-        // 1. Restore by assigning the clone.
-        let mut r1 = snapshot.clone();
-        let (mut t, mut y) = (t1, y1);
-        assert_eq!(run_calls(&mut r1, &mut t, &mut y, 1.5), reference);
-        assert_eq!(r1.memory(), memory_end);
-        // 2. Restore the memory into the integrator that has moved on.
-        r.restore(&memory).unwrap();
-        let (mut t, mut y) = (t1, y1);
-        assert_eq!(run_calls(&mut r, &mut t, &mut y, 1.5), reference);
-        assert_eq!(r.stats(), stats_end);
-        // 3. Restore into a fresh integrator with the same options.
-        let mut fresh = Radau5::new(2, opts.clone()).unwrap();
-        fresh.restore(&memory).unwrap();
-        let (mut t, mut y) = (t1, y1);
-        assert_eq!(run_calls(&mut fresh, &mut t, &mut y, 1.5), reference);
-        assert_eq!(fresh.memory(), memory_end);
-        // 4. Through JSON (f64 stored as bit patterns).
-        let decoded: RadauMemory = serde_json::from_str(&json).unwrap();
-        assert_eq!(decoded, memory);
-        let mut fresh = Radau5::new(2, opts).unwrap();
-        fresh.restore(&decoded).unwrap();
-        let (mut t, mut y) = (t1, y1);
-        assert_eq!(run_calls(&mut fresh, &mut t, &mut y, 1.5), reference);
+            // 1. Restore by assigning the clone.
+            let mut r1 = snapshot.clone();
+            let (mut t, mut y) = (t1, y1);
+            assert_eq!(run(&mut r1, &mut t, &mut y, 1.5), reference);
+            assert_eq!(r1.memory(), memory_end);
+            // 2. Restore the memory into the integrator that has moved on (its factors
+            // are rebuilt for the stored step size, uncounted).
+            r.restore(&memory).unwrap();
+            let (mut t, mut y) = (t1, y1);
+            assert_eq!(run(&mut r, &mut t, &mut y, 1.5), reference);
+            assert_eq!(r.stats(), stats_end);
+            // 3. Restore into a fresh integrator with the same options.
+            let mut fresh = Radau5::new(2, opts.clone()).unwrap();
+            fresh.restore(&memory).unwrap();
+            let (mut t, mut y) = (t1, y1);
+            assert_eq!(run(&mut fresh, &mut t, &mut y, 1.5), reference);
+            assert_eq!(fresh.memory(), memory_end);
+            // 4. Through the FMU-state bytes.
+            let mut reader = ByteReader::new(&bytes);
+            let decoded = RadauMemory::read(&mut reader).unwrap();
+            assert_eq!(reader.remaining(), 0);
+            assert_eq!(decoded, memory);
+            let mut fresh = Radau5::new(2, opts).unwrap();
+            fresh.restore(&decoded).unwrap();
+            let (mut t, mut y) = (t1, y1);
+            assert_eq!(run(&mut fresh, &mut t, &mut y, 1.5), reference);
+            assert_eq!(fresh.stats(), stats_end);
+        }
     }
 
     #[test]

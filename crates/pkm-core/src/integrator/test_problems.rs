@@ -236,3 +236,30 @@ impl OdeSystem for Polynomial {
         Some(Ok(()))
     }
 }
+
+/// A system declared of second order (`OdeSystem::second_order`), otherwise `S` itself:
+/// for Radau's reduced Newton systems on the problems above whose first half of f is the
+/// second half of y (Van der Pol).
+#[derive(Debug, Clone)]
+pub struct SecondOrder<S>(pub S);
+
+impl<S: OdeSystem> OdeSystem for SecondOrder<S> {
+    fn dim(&self) -> usize {
+        self.0.dim()
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), String> {
+        self.0.rhs(t, y, dy)
+    }
+    fn jacobian(
+        &mut self,
+        t: f64,
+        y: &[f64],
+        f: &[f64],
+        jac: &mut [f64],
+    ) -> Option<Result<(), String>> {
+        self.0.jacobian(t, y, f, jac)
+    }
+    fn second_order(&self) -> bool {
+        true
+    }
+}

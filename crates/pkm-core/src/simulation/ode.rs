@@ -96,4 +96,9 @@ impl OdeSystem for MachineOde<'_> {
         dy[n..].copy_from_slice(&self.u_dot);
         Ok(())
     }
+
+    /// y = (q − q0, u) with q̇ = u: Radau's Newton systems reduce to n_u × n_u.
+    fn second_order(&self) -> bool {
+        true
+    }
 }
