@@ -16,7 +16,7 @@ use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
 use crate::mechanism::anchors::PoseAnchors;
-use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_PHI};
+use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_MODAL, S_PHI};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
 use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
@@ -362,10 +362,10 @@ impl MachineModel {
         mech.velocity_map_with(&lu, q, dep, &mut ws.g)?;
         let n = self.dofs();
         let mut v_dep = Vec9::zeros();
-        for (c, uc) in u.iter().enumerate() {
+        for (gc, uc) in ws.g.as_slice().chunks_exact(9).zip(u) {
             if *uc != 0.0 {
-                for r in 0..9 {
-                    v_dep[r] += ws.g[(r, c)] * uc;
+                for (v, g) in v_dep.iter_mut().zip(gc) {
+                    *v += g * uc;
                 }
             }
         }
@@ -376,73 +376,81 @@ impl MachineModel {
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
         let g = self.params.gravity;
-        ws.mass.fill(0.0);
-        ws.force.fill(0.0);
-        ws.x.fill(0.0);
-        ws.wz.fill(0.0);
+        ws.mass.as_mut_slice().fill(0.0);
+        ws.force.as_mut_slice().fill(0.0);
+        ws.x.as_mut_slice().fill(0.0);
+        ws.wz.as_mut_slice().fill(0.0);
 
-        // Links: M_l = Σ_ab G_ab E_aᵀ E_b and h_l over the non-zero basis entries.
+        // Links: M_l = Σ_ab G_ab E_aᵀ E_b and h_l over the non-zero basis entries. Flat
+        // slices throughout (gram column-major nb×nb, ml column-major ns×ns, E and W
+        // row-major by basis function): the arithmetic of MODEL.md Sec. 5 in its order.
+        let gram = self.gram.as_slice();
+        let nbs = nb * ns;
         for i in 0..CHAINS {
             let chain = mech.chain(q, i, dep.phi[i]);
             chain.velocity_basis(&mut ws.e);
             mech.local_rates(u, i, v_dep[i], &mut ws.rates);
             chain.acceleration_basis(&ws.rates, &mut ws.alpha);
+            let (e, w) = (&ws.e[..nbs], &mut ws.w[..nbs]);
             // W_bk = Σ_a G_ab E_ak.
-            for k in 0..ns {
-                for b in 0..nb {
-                    ws.w[b * ns + k] = Vector3::zeros();
-                }
-                for &a in &self.pattern[k] {
-                    let e = ws.e[a * ns + k];
-                    for b in 0..nb {
-                        ws.w[b * ns + k] += self.gram[(a, b)] * e;
+            w.fill(Vector3::zeros());
+            for (k, pattern) in self.pattern.iter().enumerate() {
+                for &a in pattern {
+                    let eak = e[a * ns + k];
+                    for (b, wb) in w.chunks_exact_mut(ns).enumerate() {
+                        wb[k] += gram[a + nb * b] * eak;
                     }
                 }
             }
             // M_l[j][k] = Σ_b E_bj · W_bk;  f_l[j] = −Σ_b W_bj · α_b − gravity_j.
-            for j in 0..ns {
+            let ml = ws.ml.as_mut_slice();
+            let hl = ws.hl.as_mut_slice();
+            for (j, pattern) in self.pattern.iter().enumerate() {
                 for k in j..ns {
                     let mut acc = 0.0;
-                    for &b in &self.pattern[j] {
-                        acc += ws.e[b * ns + j].dot(&ws.w[b * ns + k]);
+                    for &b in pattern {
+                        acc += e[b * ns + j].dot(&w[b * ns + k]);
                     }
-                    ws.ml[(j, k)] = acc;
-                    ws.ml[(k, j)] = acc;
+                    ml[j + ns * k] = acc;
+                    ml[k + ns * j] = acc;
                 }
                 let mut h = 0.0;
-                for b in 0..nb {
-                    h += ws.w[b * ns + j].dot(&ws.alpha[b]);
+                for (wb, ab) in w.chunks_exact(ns).zip(&ws.alpha[..nb]) {
+                    h += wb[j].dot(ab);
                 }
                 let mut grav = 0.0;
-                for &b in &self.pattern[j] {
-                    grav += self.weight[b] * ws.e[b * ns + j].z;
+                for &b in pattern {
+                    grav += self.weight[b] * e[b * ns + j].z;
                 }
-                ws.hl[j] = -grav - h;
+                hl[j] = -grav - h;
             }
-            for j in 0..ns {
-                ws.hl[j] -= ws.ml[(j, S_PHI)] * gamma[i];
+            for (j, h) in hl.iter_mut().enumerate() {
+                *h -= ml[j + ns * S_PHI] * gamma[i];
             }
             // Local coordinate j → global index; φ (j = S_PHI) has row G_i of T.
             let o = mech.modal_offset(i);
-            let global = |j: usize| -> usize {
-                match j {
+            let mut global = [0usize; S_MAX];
+            for (j, gj) in global[..ns].iter_mut().enumerate() {
+                *gj = match j {
                     0 => theta_index(i),
                     1 => d_index(i),
                     m => o + m - 3,
-                }
-            };
+                };
+            }
             // Direct part Sᵀ M_l S and Sᵀ f_l; the φ parts go through G below.
             let mass = ws.mass.as_mut_slice();
+            let force = ws.force.as_mut_slice();
+            let x = ws.x.as_mut_slice();
             for j in (0..ns).filter(|&j| j != S_PHI) {
-                let gj = global(j);
+                let gj = global[j];
                 for k in (0..ns).filter(|&k| k != S_PHI) {
-                    mass[gj + n * global(k)] += ws.ml[(j, k)];
+                    mass[gj + n * global[k]] += ml[j + ns * k];
                 }
-                ws.force[gj] += ws.hl[j];
-                ws.x[(i, gj)] = ws.ml[(j, S_PHI)];
+                force[gj] += hl[j];
+                x[i + 9 * gj] = ml[j + ns * S_PHI];
             }
-            ws.wz[(i, i)] = ws.ml[(S_PHI, S_PHI)];
-            ws.f9[i] = ws.hl[S_PHI];
+            ws.wz[(i, i)] = ml[S_PHI + ns * S_PHI];
+            ws.f9[i] = hl[S_PHI];
         }
 
         // Platform + spindle: v_P = G_P u, ω = G_ω u.
@@ -560,8 +568,8 @@ impl MachineModel {
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
         let (v_dep, gamma) = self.assemble(q, u, loads, target, dep, ws)?;
-        ws.chol.copy_from(&ws.mass);
-        ws.u_dot.copy_from(&ws.force);
+        ws.chol.as_mut_slice().copy_from_slice(ws.mass.as_slice());
+        ws.u_dot.as_mut_slice().copy_from_slice(ws.force.as_slice());
         if !cholesky_solve_in_place(&mut ws.chol, ws.u_dot.as_mut_slice()) {
             return Err(Error::Numerical(
                 "generalized mass matrix M_s is not positive definite".into(),
@@ -572,9 +580,9 @@ impl MachineModel {
         }
         u_dot.copy_from_slice(ws.u_dot.as_slice());
         let mut a_dep = gamma;
-        for (c, ud) in ws.u_dot.iter().enumerate() {
-            for r in 0..9 {
-                a_dep[r] += ws.g[(r, c)] * ud;
+        for (gc, ud) in ws.g.as_slice().chunks_exact(9).zip(ws.u_dot.iter()) {
+            for (a, g) in a_dep.iter_mut().zip(gc) {
+                *a += g * ud;
             }
         }
         Ok(MotionSnapshot { v_dep, a_dep })
@@ -678,6 +686,9 @@ impl MachineModel {
         Ok(g.fixed_rows::<3>(3) - skew(&rt) * g.fixed_rows::<3>(6))
     }
 }
+
+/// Largest number of local coordinates of a chain, n_s = 3 + 2·MAX_MODES.
+const S_MAX: usize = S_MODAL + 2 * crate::link::shape_set::MAX_MODES;
 
 /// Which basis functions appear in each column of the velocity basis E (chain.rs):
 /// θ: all; d: 1; φ: x and the in-plane shapes; q_in,m: φ_m; q_out,m: ψ_m.
