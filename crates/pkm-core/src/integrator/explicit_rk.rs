@@ -11,9 +11,8 @@
 #![allow(clippy::excessive_precision)]
 
 use super::{
-    Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats,
-    check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
-    step_too_small, underflow,
+    OdeSystem, RadauOptions, StepFailure, StepGuard, StepStats, check_integrate_args, eval_rhs,
+    nan_max, nan_min, start_failure,
 };
 use crate::error::{Error, Result};
 
@@ -219,7 +218,7 @@ impl Dop853 {
             return Ok(());
         }
         let n = self.n;
-        let budget = Budget::new(&self.opts, *t);
+        let mut guard = StepGuard::new(&self.opts, *t);
         eval_rhs(sys, *t, y, &mut self.k[..n], call).map_err(|f| start_failure(*t, f))?;
         if self.h <= 0.0 {
             self.h = match self.opts.initial_step {
@@ -228,15 +227,10 @@ impl Dop853 {
             };
         }
         let hmax = self.opts.max_step;
-        let mut failures = 0;
-        let mut last_failure = None;
         loop {
-            budget.check(call.steps, *t, t_end)?;
-            let h_try = nan_min(self.h, hmax);
-            if step_too_small(*t, h_try) {
-                self.reset();
-                return Err(underflow(*t, h_try, &last_failure));
-            }
+            let h_try = guard
+                .h_try(call.steps, *t, t_end, self.h, hmax)
+                .map_err(|s| s.report(|| self.reset()))?;
             let remaining = t_end - *t;
             let last = remaining <= 1.01 * h_try && remaining <= hmax;
             let h = if last { remaining } else { h_try };
@@ -244,15 +238,11 @@ impl Dop853 {
             let err = match self.try_step(sys, *t, y, h, last, call) {
                 Ok(err) => err,
                 Err(f) => {
-                    call.rejected += 1;
-                    failures += 1;
-                    if failures >= MAX_CONSECUTIVE_FAILURES {
-                        self.reset();
-                        return Err(repeated_failure(*t, h, &f));
-                    }
+                    guard
+                        .failed(call, *t, h, f)
+                        .map_err(|s| s.report(|| self.reset()))?;
                     self.h = 0.5 * h;
                     self.reject = true;
-                    last_failure = Some(f);
                     continue;
                 }
             };
@@ -269,8 +259,7 @@ impl Dop853 {
             }
             *t = if last { t_end } else { *t + h };
             call.accepted += 1;
-            failures = 0;
-            last_failure = None;
+            guard.accepted();
             let quot = (fac11 / SAFE).clamp(FAC_MAX.recip(), FAC_MIN.recip());
             let mut hnew = nan_min(h / quot, hmax);
             if last && h < h_try {

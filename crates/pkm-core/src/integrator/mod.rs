@@ -447,6 +447,90 @@ impl Budget {
     }
 }
 
+/// The checks around the attempts of one `integrate` call, shared by both integrators:
+/// the budget, the step-size underflow, and the failed attempts in a row.
+struct StepGuard {
+    budget: Budget,
+    failures: u32,
+    last_failure: Option<StepFailure>,
+}
+
+/// Why a [`StepGuard`] ends a call.
+enum Stop {
+    /// The budget is spent: the history stays valid.
+    Budget(Error),
+    /// The step size collapsed or attempts keep failing: the integrator forgets its
+    /// step-size history before reporting.
+    Collapse(Error),
+}
+
+impl StepGuard {
+    fn new(opts: &RadauOptions, t_start: f64) -> Self {
+        StepGuard {
+            budget: Budget::new(opts, t_start),
+            failures: 0,
+            last_failure: None,
+        }
+    }
+
+    /// Before an attempt (`attempts` made so far) from t: the step to try,
+    /// min(h, max_step), unless the budget is spent or it underflows.
+    fn h_try(
+        &self,
+        attempts: u64,
+        t: f64,
+        t_end: f64,
+        h: f64,
+        max_step: f64,
+    ) -> std::result::Result<f64, Stop> {
+        self.budget
+            .check(attempts, t, t_end)
+            .map_err(Stop::Budget)?;
+        let h_try = nan_min(h, max_step);
+        if step_too_small(t, h_try) {
+            return Err(Stop::Collapse(underflow(t, h_try, &self.last_failure)));
+        }
+        Ok(h_try)
+    }
+
+    /// An accepted step: the count of failures in a row restarts.
+    fn accepted(&mut self) {
+        self.failures = 0;
+        self.last_failure = None;
+    }
+
+    /// A failed attempt of size h from t (counted as rejected); the caller retries with
+    /// h/2 unless this was one failure too many.
+    fn failed(
+        &mut self,
+        call: &mut StepStats,
+        t: f64,
+        h: f64,
+        failure: StepFailure,
+    ) -> std::result::Result<(), Stop> {
+        call.rejected += 1;
+        self.failures += 1;
+        if self.failures >= MAX_CONSECUTIVE_FAILURES {
+            return Err(Stop::Collapse(repeated_failure(t, h, &failure)));
+        }
+        self.last_failure = Some(failure);
+        Ok(())
+    }
+}
+
+impl Stop {
+    /// The error to report; `reset` forgets the history first after a collapse.
+    fn report(self, reset: impl FnOnce()) -> Error {
+        match self {
+            Stop::Budget(e) => e,
+            Stop::Collapse(e) => {
+                reset();
+                e
+            }
+        }
+    }
+}
+
 /// `a.min(b)` that propagates NaN (`f64::min` returns the other operand, which would let
 /// a NaN step-size proposal pass as the limit).
 pub(crate) fn nan_min(a: f64, b: f64) -> f64 {

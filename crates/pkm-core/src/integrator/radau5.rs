@@ -34,9 +34,8 @@
 
 use super::iteration_matrix::{Form, IterationMatrices};
 use super::{
-    Budget, MAX_CONSECUTIVE_FAILURES, OdeSystem, RadauOptions, StepFailure, StepStats, UROUND,
-    check_integrate_args, eval_rhs, nan_max, nan_min, repeated_failure, start_failure,
-    step_too_small, underflow,
+    OdeSystem, RadauOptions, StepFailure, StepGuard, StepStats, UROUND, check_integrate_args,
+    eval_rhs, nan_max, nan_min, start_failure,
 };
 use crate::error::{Error, Result, require_field};
 use nalgebra::Complex;
@@ -315,21 +314,16 @@ impl Radau5 {
         if t_end == *t {
             return Ok(());
         }
-        let budget = Budget::new(&self.opts, *t);
+        let mut guard = StepGuard::new(&self.opts, *t);
         eval_rhs(sys, *t, y, &mut self.f0, call).map_err(|f| start_failure(*t, f))?;
         if self.h <= 0.0 {
             self.h = self.opts.initial_step.unwrap_or(DEFAULT_INITIAL_STEP);
         }
         let hmax = self.opts.max_step;
-        let mut failures = 0;
-        let mut last_failure = None;
         loop {
-            budget.check(call.steps, *t, t_end)?;
-            let h_try = nan_min(self.h, hmax);
-            if step_too_small(*t, h_try) {
-                self.reset();
-                return Err(underflow(*t, h_try, &last_failure));
-            }
+            let h_try = guard
+                .h_try(call.steps, *t, t_end, self.h, hmax)
+                .map_err(|s| s.report(|| self.reset()))?;
             let (h, last) = equal_step(t_end - *t, h_try, hmax);
             call.steps += 1;
             let failure = match self.attempt(sys, *t, y, h, call)? {
@@ -377,22 +371,17 @@ impl Radau5 {
             };
             match failure {
                 None => {
-                    failures = 0;
-                    last_failure = None;
+                    guard.accepted();
                     if last {
                         return Ok(());
                     }
                 }
                 Some(f) => {
-                    call.rejected += 1;
-                    failures += 1;
-                    if failures >= MAX_CONSECUTIVE_FAILURES {
-                        self.reset();
-                        return Err(repeated_failure(*t, h, &f));
-                    }
+                    guard
+                        .failed(call, *t, h, f)
+                        .map_err(|s| s.report(|| self.reset()))?;
                     self.h = 0.5 * h;
                     self.after_unsuccessful(false);
-                    last_failure = Some(f);
                 }
             }
         }
@@ -1236,11 +1225,7 @@ mod tests {
     #[test]
     fn robertson_to_40() {
         let (y, stats) = robertson(1e-8, AbsTol::Scalar(1e-12), 40.0);
-        for i in 0..3 {
-            let rel = (y[i] - ROBER_40[i]).abs() / ROBER_40[i];
-            assert!(rel < 1e-7, "y{} rel. error {rel:e}", i + 1);
-        }
-        assert!((y.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        assert_robertson(&y, &ROBER_40, 1e-7);
         assert!(stats.steps < 200, "{stats:?}");
     }
 
@@ -1248,26 +1233,23 @@ mod tests {
     fn robertson_to_1e11() {
         let atol = AbsTol::PerComponent(vec![1e-12, 1e-20, 1e-12]);
         let (y, stats) = robertson(1e-8, atol, 1e11);
-        for i in 0..3 {
-            let rel = (y[i] - ROBER_1E11[i]).abs() / ROBER_1E11[i];
-            assert!(rel < 1e-7, "y{} rel. error {rel:e}", i + 1);
-        }
-        assert!((y.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        assert_robertson(&y, &ROBER_1E11, 1e-7);
         assert!(stats.steps < 1000, "{stats:?}");
     }
 
     #[test]
     fn robertson_reference_confirmed_by_tight_run() {
         let (y, _) = robertson(1e-13, AbsTol::Scalar(1e-18), 40.0);
+        assert_robertson(&y, &ROBER_40, 1e-11);
+    }
+
+    /// Every component of `y` within `rel` of `reference` (relative), and mass conserved.
+    fn assert_robertson(y: &[f64; 3], reference: &[f64; 3], rel: f64) {
         for i in 0..3 {
-            let rel = (y[i] - ROBER_40[i]).abs() / ROBER_40[i];
-            assert!(
-                rel < 1e-11,
-                "y{} = {:e}, rel. difference {rel:e}",
-                i + 1,
-                y[i]
-            );
+            let e = (y[i] - reference[i]).abs() / reference[i];
+            assert!(e < rel, "y{} = {:e}, rel. error {e:e}", i + 1, y[i]);
         }
+        assert!((y.iter().sum::<f64>() - 1.0).abs() < 1e-14);
     }
 
     #[test]
