@@ -126,12 +126,16 @@ pub struct Workspace {
     g: Mat9xN,
     mass: DMatrix<f64>,
     force: DVector<f64>,
+    /// Cholesky factor of `mass` (valid with `chol_ready`).
     chol: DMatrix<f64>,
+    /// Per chain: E (velocity basis), W = Gram·E (nb × ns each) and M_l (ns × ns).
     e: Vec<Vector3<f64>>,
     w: Vec<Vector3<f64>>,
+    ml: Vec<f64>,
+    /// Platform inertia in {O}, R I_pf Rᵀ.
+    iw: Matrix3<f64>,
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
-    ml: DMatrix<f64>,
     hl: DVector<f64>,
     x: Mat9xN,
     z: Mat9xN,
@@ -143,6 +147,10 @@ pub struct Workspace {
     /// Anchors of the forward kinematics (memo).
     anchors: PoseAnchors,
     fk_dep: Option<(DependentState, Lu9)>,
+    /// The configuration part (G, E, W, M_l, `iw`, M_s) is that of `fk_q`.
+    config_ready: bool,
+    /// `chol` is the factor of that M_s.
+    chol_ready: bool,
 }
 
 impl Workspace {
@@ -261,11 +269,12 @@ impl MachineModel {
             g: Mat9xN::zeros(n),
             mass: DMatrix::zeros(n, n),
             force: DVector::zeros(n),
-            e: vec![Vector3::zeros(); nb * ns],
-            w: vec![Vector3::zeros(); nb * ns],
+            e: vec![Vector3::zeros(); CHAINS * nb * ns],
+            w: vec![Vector3::zeros(); CHAINS * nb * ns],
+            ml: vec![0.0; CHAINS * ns * ns],
+            iw: Matrix3::zeros(),
             alpha: vec![Vector3::zeros(); nb],
             rates: vec![0.0; ns],
-            ml: DMatrix::zeros(ns, ns),
             hl: DVector::zeros(ns),
             x: Mat9xN::zeros(n),
             z: Mat9xN::zeros(n),
@@ -275,6 +284,8 @@ impl MachineModel {
             chol: DMatrix::zeros(n, n),
             fk_q: vec![f64::NAN; n],
             fk_dep: None,
+            config_ready: false,
+            chol_ready: false,
             anchors: PoseAnchors::new(self.params.q0),
         }
     }
@@ -326,6 +337,8 @@ impl MachineModel {
             *dep = *d;
             return Ok(*lu);
         }
+        ws.config_ready = false;
+        ws.chol_ready = false;
         let (d, lu) = ws.anchors.solve(&self.mechanism, q)?;
         ws.fk_q.copy_from_slice(q);
         ws.fk_dep = Some((d, lu));
@@ -347,7 +360,10 @@ impl MachineModel {
 
     /// Assembles M_s and Q − h at (q, u) after forward kinematics (`dep` receives the pose
     /// at q). Returns the dependent rates and the convective accelerations γ.
-    /// Allocation-free.
+    /// Everything that depends on q alone (G, the link blocks, M_s) is kept for the next
+    /// evaluation at the same q, bitwise (the configuration cache of `kinematics`): at the
+    /// start of a step after the outputs, and in the u-columns of a finite-difference
+    /// Jacobian, only the force part is evaluated. Allocation-free.
     fn assemble(
         &self,
         q: &[f64],
@@ -357,41 +373,41 @@ impl MachineModel {
         dep: &mut DependentState,
         ws: &mut Workspace,
     ) -> Result<(Vec9, Vec9)> {
-        let mech = &self.mechanism;
         let lu = self.kinematics(q, dep, ws)?;
-        mech.velocity_map_with(&lu, q, dep, &mut ws.g)?;
-        let n = self.dofs();
-        let mut v_dep = Vec9::zeros();
-        for (gc, uc) in ws.g.as_slice().chunks_exact(9).zip(u) {
-            if *uc != 0.0 {
-                for (v, g) in v_dep.iter_mut().zip(gc) {
-                    *v += g * uc;
-                }
-            }
+        if !ws.config_ready {
+            self.assemble_mass(q, &lu, dep, ws)?;
+            ws.config_ready = true;
         }
-        let c = mech.constraint_bias(q, u, dep, &v_dep);
-        let gamma = lu
-            .solve(&(-c))
-            .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
+        self.assemble_force(q, u, loads, target, &lu, dep, ws)
+    }
+
+    /// The configuration part of eq. (18) at q: G (eq. 16), the link velocity bases E,
+    /// W = Gram·E and M_l per chain, the platform inertia in {O}, and M_s.
+    fn assemble_mass(
+        &self,
+        q: &[f64],
+        lu: &Lu9,
+        dep: &DependentState,
+        ws: &mut Workspace,
+    ) -> Result<()> {
+        let mech = &self.mechanism;
+        mech.velocity_map_with(lu, q, dep, &mut ws.g)?;
+        let n = self.dofs();
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
-        let g = self.params.gravity;
         ws.mass.as_mut_slice().fill(0.0);
-        ws.force.as_mut_slice().fill(0.0);
         ws.x.as_mut_slice().fill(0.0);
         ws.wz.as_mut_slice().fill(0.0);
 
-        // Links: M_l = Σ_ab G_ab E_aᵀ E_b and h_l over the non-zero basis entries. Flat
-        // slices throughout (gram column-major nb×nb, ml column-major ns×ns, E and W
-        // row-major by basis function): the arithmetic of MODEL.md Sec. 5 in its order.
+        // Links: M_l = Σ_ab G_ab E_aᵀ E_b over the non-zero basis entries. Flat slices
+        // throughout (gram column-major nb×nb, M_l column-major ns×ns, E and W row-major
+        // by basis function, one block per chain).
         let gram = self.gram.as_slice();
-        let nbs = nb * ns;
+        let (nbs, nss) = (nb * ns, ns * ns);
         for i in 0..CHAINS {
-            let chain = mech.chain(q, i, dep.phi[i]);
-            chain.velocity_basis(&mut ws.e);
-            mech.local_rates(u, i, v_dep[i], &mut ws.rates);
-            chain.acceleration_basis(&ws.rates, &mut ws.alpha);
-            let (e, w) = (&ws.e[..nbs], &mut ws.w[..nbs]);
+            let e = &mut ws.e[i * nbs..(i + 1) * nbs];
+            mech.chain(q, i, dep.phi[i]).velocity_basis(e);
+            let w = &mut ws.w[i * nbs..(i + 1) * nbs];
             // W_bk = Σ_a G_ab E_ak.
             w.fill(Vector3::zeros());
             for (k, pattern) in self.pattern.iter().enumerate() {
@@ -402,9 +418,8 @@ impl MachineModel {
                     }
                 }
             }
-            // M_l[j][k] = Σ_b E_bj · W_bk;  f_l[j] = −Σ_b W_bj · α_b − gravity_j.
-            let ml = ws.ml.as_mut_slice();
-            let hl = ws.hl.as_mut_slice();
+            // M_l[j][k] = Σ_b E_bj · W_bk.
+            let ml = &mut ws.ml[i * nss..(i + 1) * nss];
             for (j, pattern) in self.pattern.iter().enumerate() {
                 for k in j..ns {
                     let mut acc = 0.0;
@@ -414,66 +429,33 @@ impl MachineModel {
                     ml[j + ns * k] = acc;
                     ml[k + ns * j] = acc;
                 }
-                let mut h = 0.0;
-                for (wb, ab) in w.chunks_exact(ns).zip(&ws.alpha[..nb]) {
-                    h += wb[j].dot(ab);
-                }
-                let mut grav = 0.0;
-                for &b in pattern {
-                    grav += self.weight[b] * e[b * ns + j].z;
-                }
-                hl[j] = -grav - h;
             }
-            for (j, h) in hl.iter_mut().enumerate() {
-                *h -= ml[j + ns * S_PHI] * gamma[i];
-            }
-            // Local coordinate j → global index; φ (j = S_PHI) has row G_i of T.
-            let o = mech.modal_offset(i);
-            let mut global = [0usize; S_MAX];
-            for (j, gj) in global[..ns].iter_mut().enumerate() {
-                *gj = match j {
-                    0 => theta_index(i),
-                    1 => d_index(i),
-                    m => o + m - 3,
-                };
-            }
-            // Direct part Sᵀ M_l S and Sᵀ f_l; the φ parts go through G below.
+            // Direct part Sᵀ M_l S; the φ parts go through G below.
+            let global = self.chain_indices(i);
             let mass = ws.mass.as_mut_slice();
-            let force = ws.force.as_mut_slice();
             let x = ws.x.as_mut_slice();
             for j in (0..ns).filter(|&j| j != S_PHI) {
                 let gj = global[j];
                 for k in (0..ns).filter(|&k| k != S_PHI) {
                     mass[gj + n * global[k]] += ml[j + ns * k];
                 }
-                force[gj] += hl[j];
                 x[i + 9 * gj] = ml[j + ns * S_PHI];
             }
             ws.wz[(i, i)] = ml[S_PHI + ns * S_PHI];
-            ws.f9[i] = hl[S_PHI];
         }
 
         // Platform + spindle: v_P = G_P u, ω = G_ω u.
         let m_pf = self.params.masses.platform;
         let rot = dep.orientation.to_rotation_matrix();
-        let iw = rot.matrix() * self.platform_inertia * rot.matrix().transpose();
-        let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
-        let rt = dep.orientation * self.params.geometry.tool_in_platform();
-        let gamma_p = Vector3::new(gamma[3], gamma[4], gamma[5]);
-        let gamma_w = Vector3::new(gamma[6], gamma[7], gamma[8]);
-        let tool = Vector3::from(loads.f_tool);
-        let f_p = Vector3::new(0.0, 0.0, -m_pf * g) - m_pf * gamma_p + tool;
-        let moment = -iw * gamma_w - omega.cross(&(iw * omega)) + rt.cross(&tool);
+        ws.iw = rot.matrix() * self.platform_inertia * rot.matrix().transpose();
         for k in 0..3 {
             ws.wz[(3 + k, 3 + k)] = m_pf;
-            ws.f9[3 + k] = f_p[k];
-            ws.f9[6 + k] = moment[k];
             for l in 0..3 {
-                ws.wz[(6 + k, 6 + l)] = iw[(k, l)];
+                ws.wz[(6 + k, 6 + l)] = ws.iw[(k, l)];
             }
         }
         // With X (rows: the link φ couplings) and W = diag(M_l,φφ, m_pf I, I_w):
-        // M_s += Xᵀ G + Gᵀ X + Gᵀ W G = Gᵀ Z + Zᵀ G, Z = ½ W G + X;  f += Gᵀ f9.
+        // M_s += Xᵀ G + Gᵀ X + Gᵀ W G = Gᵀ Z + Zᵀ G, Z = ½ W G + X.
         {
             let gs = ws.g.as_slice();
             let zs = ws.z.as_mut_slice();
@@ -493,7 +475,6 @@ impl MachineModel {
             }
             let zs = ws.z.as_slice();
             let m = ws.mass.as_mut_slice();
-            let f = ws.force.as_mut_slice();
             for c in 0..n {
                 let (gc, zc) = (&gs[9 * c..9 * c + 9], &zs[9 * c..9 * c + 9]);
                 for r in c..n {
@@ -507,19 +488,122 @@ impl MachineModel {
                         m[c + n * r] += v;
                     }
                 }
-                f[c] += gc.iter().zip(ws.f9.iter()).map(|(a, b)| a * b).sum::<f64>();
             }
         }
-
-        // Carriage + column at A_i, slider at C_i; actuators and servo.
+        // Carriage + column at A_i, slider at C_i.
         let ms = &self.params.masses;
         let rb = self.params.geometry.base_radius;
-        let tau = self.actuator_forces(q, u, loads, target);
         for i in 0..CHAINS {
             let (t, d) = (theta_index(i), d_index(i));
             ws.mass[(t, t)] += (ms.carriage + ms.column + ms.slider) * rb * rb;
             ws.mass[(d, d)] += ms.slider;
-            ws.force[d] -= ms.slider * g;
+        }
+        Ok(())
+    }
+
+    /// Global index of each local coordinate of chain i (φ, local S_PHI, has none: its
+    /// entry is unused).
+    fn chain_indices(&self, i: usize) -> [usize; S_MAX] {
+        let o = self.mechanism.modal_offset(i);
+        let mut global = [0usize; S_MAX];
+        for (j, gj) in global[..self.layout().coords()].iter_mut().enumerate() {
+            *gj = match j {
+                0 => theta_index(i),
+                1 => d_index(i),
+                m => o + m - 3,
+            };
+        }
+        global
+    }
+
+    /// The force part Q − h of eq. (18) at (q, u), over the configuration part in `ws`.
+    #[allow(clippy::too_many_arguments)]
+    fn assemble_force(
+        &self,
+        q: &[f64],
+        u: &[f64],
+        loads: &Loads,
+        target: &ServoTarget,
+        lu: &Lu9,
+        dep: &DependentState,
+        ws: &mut Workspace,
+    ) -> Result<(Vec9, Vec9)> {
+        let mech = &self.mechanism;
+        let mut v_dep = Vec9::zeros();
+        for (gc, uc) in ws.g.as_slice().chunks_exact(9).zip(u) {
+            if *uc != 0.0 {
+                for (v, g) in v_dep.iter_mut().zip(gc) {
+                    *v += g * uc;
+                }
+            }
+        }
+        let c = mech.constraint_bias(q, u, dep, &v_dep);
+        let gamma = lu
+            .solve(&(-c))
+            .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
+        let layout = self.layout();
+        let (nb, ns) = (layout.basis(), layout.coords());
+        let (nbs, nss) = (nb * ns, ns * ns);
+        let g = self.params.gravity;
+        ws.force.as_mut_slice().fill(0.0);
+
+        // Links: f_l[j] = −Σ_b W_bj · α_b − gravity_j − M_l[j][φ] γ_i.
+        for i in 0..CHAINS {
+            mech.local_rates(u, i, v_dep[i], &mut ws.rates);
+            mech.chain(q, i, dep.phi[i])
+                .acceleration_basis(&ws.rates, &mut ws.alpha);
+            let e = &ws.e[i * nbs..(i + 1) * nbs];
+            let w = &ws.w[i * nbs..(i + 1) * nbs];
+            let ml = &ws.ml[i * nss..(i + 1) * nss];
+            let hl = ws.hl.as_mut_slice();
+            for (j, pattern) in self.pattern.iter().enumerate() {
+                let mut h = 0.0;
+                for (wb, ab) in w.chunks_exact(ns).zip(&ws.alpha[..nb]) {
+                    h += wb[j].dot(ab);
+                }
+                let mut grav = 0.0;
+                for &b in pattern {
+                    grav += self.weight[b] * e[b * ns + j].z;
+                }
+                hl[j] = -grav - h;
+            }
+            for (j, h) in hl.iter_mut().enumerate() {
+                *h -= ml[j + ns * S_PHI] * gamma[i];
+            }
+            // Direct part Sᵀ f_l; the φ part goes through G below.
+            let global = self.chain_indices(i);
+            let force = ws.force.as_mut_slice();
+            for j in (0..ns).filter(|&j| j != S_PHI) {
+                force[global[j]] += hl[j];
+            }
+            ws.f9[i] = hl[S_PHI];
+        }
+
+        // Platform + spindle: v_P = G_P u, ω = G_ω u.
+        let m_pf = self.params.masses.platform;
+        let iw = ws.iw;
+        let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
+        let rt = dep.orientation * self.params.geometry.tool_in_platform();
+        let gamma_p = Vector3::new(gamma[3], gamma[4], gamma[5]);
+        let gamma_w = Vector3::new(gamma[6], gamma[7], gamma[8]);
+        let tool = Vector3::from(loads.f_tool);
+        let f_p = Vector3::new(0.0, 0.0, -m_pf * g) - m_pf * gamma_p + tool;
+        let moment = -iw * gamma_w - omega.cross(&(iw * omega)) + rt.cross(&tool);
+        for k in 0..3 {
+            ws.f9[3 + k] = f_p[k];
+            ws.f9[6 + k] = moment[k];
+        }
+        // f += Gᵀ f9.
+        let f = ws.force.as_mut_slice();
+        for (fc, gc) in f.iter_mut().zip(ws.g.as_slice().chunks_exact(9)) {
+            *fc += gc.iter().zip(ws.f9.iter()).map(|(a, b)| a * b).sum::<f64>();
+        }
+
+        // Slider weight; actuators and servo.
+        let ms = &self.params.masses;
+        let tau = self.actuator_forces(q, u, loads, target);
+        for i in 0..CHAINS {
+            ws.force[d_index(i)] -= ms.slider * g;
         }
         for (k, t) in tau.iter().enumerate() {
             ws.force[k] += t;
@@ -568,13 +652,17 @@ impl MachineModel {
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
         let (v_dep, gamma) = self.assemble(q, u, loads, target, dep, ws)?;
-        ws.chol.as_mut_slice().copy_from_slice(ws.mass.as_slice());
-        ws.u_dot.as_mut_slice().copy_from_slice(ws.force.as_slice());
-        if !cholesky_solve_in_place(&mut ws.chol, ws.u_dot.as_mut_slice()) {
-            return Err(Error::Numerical(
-                "generalized mass matrix M_s is not positive definite".into(),
-            ));
+        if !ws.chol_ready {
+            ws.chol.as_mut_slice().copy_from_slice(ws.mass.as_slice());
+            if !cholesky_factor_in_place(&mut ws.chol) {
+                return Err(Error::Numerical(
+                    "generalized mass matrix M_s is not positive definite".into(),
+                ));
+            }
+            ws.chol_ready = true;
         }
+        ws.u_dot.as_mut_slice().copy_from_slice(ws.force.as_slice());
+        cholesky_solve(&ws.chol, ws.u_dot.as_mut_slice());
         if ws.u_dot.iter().any(|v| !v.is_finite()) {
             return Err(Error::Numerical("non-finite accelerations".into()));
         }
@@ -707,14 +795,13 @@ fn velocity_pattern(layout: ChainLayout) -> Vec<Vec<usize>> {
     pat
 }
 
-/// Solves A x = b for symmetric positive definite A in place: A is overwritten by its
-/// Cholesky factor (lower triangle), b by x. Returns false if A is not positive definite.
-fn cholesky_solve_in_place(a: &mut DMatrix<f64>, b: &mut [f64]) -> bool {
+/// Cholesky factorization A = L Lᵀ of a symmetric positive definite A in place: row i
+/// of L is kept in column i (entries a[n i .. n i + i], the diagonal at a[n i + i]), so
+/// that every inner product runs over contiguous memory. False if A is not positive
+/// definite.
+fn cholesky_factor_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
     let a = a.as_mut_slice();
-    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-    // Column-major storage; row i of the factor L is kept in column i (entries
-    // a[n i .. n i + i]), so every inner product runs over contiguous memory.
     for j in 0..n {
         let (head, tail) = a.split_at_mut(n * (j + 1));
         let lj = &head[n * j..n * j + j];
@@ -730,6 +817,13 @@ fn cholesky_solve_in_place(a: &mut DMatrix<f64>, b: &mut [f64]) -> bool {
             col[j] = (col[j] - dot(&col[..j], lj)) / d;
         }
     }
+    true
+}
+
+/// Solves L Lᵀ x = b in place with the factor of [`cholesky_factor_in_place`].
+fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = l.nrows();
+    let a = l.as_slice();
     // Forward: L y = b with L(i, k) = a[n i + k].
     for i in 0..n {
         let s = b[i] - dot(&a[n * i..n * i + i], &b[..i]);
@@ -743,7 +837,11 @@ fn cholesky_solve_in_place(a: &mut DMatrix<f64>, b: &mut [f64]) -> bool {
         }
         b[i] = s / a[n * i + i];
     }
-    true
+}
+
+/// Σ x_i y_i in order.
+fn dot(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
 }
 
 /// C = 2ζ M (M⁻¹K)^{1/2} = 2ζ M V Ω Vᵀ M with M-orthonormal V (MODEL.md Sec. 5).
@@ -776,6 +874,42 @@ mod tests {
             })
             .collect();
         (q, u)
+    }
+
+    #[test]
+    fn configuration_cache_gives_the_bits_of_a_fresh_evaluation() {
+        // The same q with another u (and loads) reuses G, the link blocks and M_s's
+        // factor; the result must be bit for bit that of a fresh workspace, also after
+        // the cache moved to another q and back.
+        let model = MachineModel::new(MachineParameters::default()).unwrap();
+        let (q, u) = sample_state(&model);
+        let n = model.dofs();
+        let u2: Vec<f64> = u.iter().map(|v| -0.7 * v + 1e-3).collect();
+        let loads = Loads {
+            f_tool: [1.0, -2.0, 10.0],
+            ..Loads::default()
+        };
+        let eval = |ws: &mut Workspace, q: &[f64], u: &[f64], loads: &Loads| {
+            let mut dep = model.mechanism.initial_guess(q);
+            let mut out = vec![0.0; n];
+            let m = model
+                .accelerations(q, u, loads, &mut dep, ws, &mut out)
+                .unwrap();
+            (bits(&out), bits(m.a_dep.as_slice()), bits(ws.mass().as_slice()))
+        };
+        let fresh = eval(&mut model.workspace(), &q, &u2, &loads);
+        let mut ws = model.workspace();
+        eval(&mut ws, &q, &u, &Loads::default());
+        assert_eq!(eval(&mut ws, &q, &u2, &loads), fresh);
+        let mut q_other = q.clone();
+        q_other[ACTUATED] += 1e-6;
+        eval(&mut ws, &q_other, &u, &loads);
+        model.pose(&q, &mut ws).unwrap();
+        assert_eq!(eval(&mut ws, &q, &u2, &loads), fresh);
+    }
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
     }
 
     #[test]
