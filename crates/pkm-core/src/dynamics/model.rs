@@ -895,7 +895,11 @@ mod tests {
             let m = model
                 .accelerations(q, u, loads, &mut dep, ws, &mut out)
                 .unwrap();
-            (bits(&out), bits(m.a_dep.as_slice()), bits(ws.mass().as_slice()))
+            (
+                bits(&out),
+                bits(m.a_dep.as_slice()),
+                bits(ws.mass().as_slice()),
+            )
         };
         let fresh = eval(&mut model.workspace(), &q, &u2, &loads);
         let mut ws = model.workspace();

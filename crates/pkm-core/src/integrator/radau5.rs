@@ -15,9 +15,17 @@
 //!   W = (T⁻¹ ⊗ I) Z, each Newton iteration solves one real system with
 //!   (γ/h) I − J and one complex system with ((α + iβ)/h) I − J, where J ≈ ∂f/∂y at the
 //!   start of the step.
+//! - **Second-order systems** (`OdeSystem::second_order`: y = (x, v), x' = v) solve both
+//!   systems in size n/2 (`iteration_matrix`, RADAU5's `M1 > 0` form).
 //! - **Jacobian and LU reuse.** J is kept after an accepted step whose Newton contraction
-//!   θ was ≤ `thet` (`jac_recompute_theta`); the LU factors are kept when, in addition, the
-//!   new step size would change by a factor in [1, 1.2] (then h is not changed).
+//!   θ was ≤ `thet` (`jac_recompute_theta`), and, unlike RADAU5, after a step rejected by
+//!   the error test alone with such a θ (J is not what failed; a finite-difference J costs
+//!   n + 1 right-hand sides); the LU factors are kept when, in addition, the new step size
+//!   would change by a factor in [1, 1.2] (then h is not changed).
+//! - **Equal steps to t_end.** The interval to t_end is divided into k equal steps of at
+//!   most the proposed size (+10⁻⁴), so that one step size, and one LU factorization,
+//!   serves a whole communication interval and the next, where a last step shortened to
+//!   hit t_end would need factors of its own.
 //! - **Starting values** of the Newton iteration are the collocation polynomial of the
 //!   previous step extrapolated to the new stage points.
 //! - **Stopping criterion**: η‖ΔW‖ ≤ κ·tol with η = θ/(1−θ), and the prediction of slow
@@ -107,7 +115,7 @@ const ERR_FLOOR: f64 = 1e-10;
 /// RADAU5's first step size when none is given.
 const DEFAULT_INITIAL_STEP: f64 = 1e-6;
 /// LU factors computed for step h' are reused for a step h with |h − h'| ≤ this·h'
-/// (a step shortened to hit `t_end` differs from the previous one by rounding only).
+/// (equal steps to `t_end`, in one call and the next, differ by rounding only).
 const LU_REUSE_REL: f64 = 1e-6;
 
 /// Result of one attempted step (Newton iteration plus error estimate).
@@ -1079,6 +1087,36 @@ mod tests {
             assert_eq!(stats.jac_evals, 1);
             assert_eq!(stats.rejected, 0);
         }
+    }
+
+    #[test]
+    fn equal_steps_keep_one_factorization_through_many_calls() {
+        // 100 calls of 1e-4 s on a 1 kHz oscillator, each a few accepted steps: equal steps
+        // in every interval keep one step size, so after the start-up the LU factors are
+        // reused from call to call (a step shortened to each interval's end would need its
+        // own: two or more factorizations per call). The result stays accurate.
+        let mut sys = LinearOscillator {
+            omega: 2.0 * PI * 1000.0,
+            zeta: 0.0,
+        };
+        let mut r = Radau5::new(
+            2,
+            RadauOptions {
+                jac_recompute_theta: 0.1,
+                ..RadauOptions::with_tolerances(1e-6, 1e-6)
+            },
+        )
+        .unwrap();
+        let (mut t, mut y) = (0.0, [1.0, 0.0]);
+        for k in 1..=100 {
+            r.integrate(&mut sys, &mut t, &mut y, 1e-4 * k as f64)
+                .unwrap();
+        }
+        let s = r.stats();
+        assert!(s.accepted > 200, "{s:?}");
+        assert!(s.lu_decomps < 10, "{s:?}");
+        let err = max_diff(&y, &sys.exact(t, [1.0, 0.0]));
+        assert!(err < 1e-4, "error {err:e}");
     }
 
     #[test]
