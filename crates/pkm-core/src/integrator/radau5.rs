@@ -785,6 +785,28 @@ impl Radau5 {
         }
     }
 
+    /// [`Radau5::memory`] into `m`, reusing its allocations (the backup before each
+    /// communication step, so that a failed step can be undone).
+    pub fn memory_into(&self, m: &mut RadauMemory) {
+        m.dim = self.n;
+        m.h = self.h;
+        m.h_old = self.h_old;
+        m.first = self.first;
+        m.reject = self.reject;
+        m.faccon = self.faccon;
+        m.h_acc = self.h_acc;
+        m.err_acc = self.err_acc;
+        m.cont.clone_from(&self.cont);
+        match (self.jac_valid, &mut m.jacobian) {
+            (true, Some(j)) => j.clone_from(&self.jac),
+            (true, None) => m.jacobian = Some(self.jac.clone()),
+            (false, _) => m.jacobian = None,
+        }
+        m.jacobian_t = self.jac_t;
+        m.lu_h = if self.jac_valid { self.lu_h } else { 0.0 };
+        m.stats = self.stats;
+    }
+
     /// Restores a snapshot taken by [`Radau5::memory`] (from this or another integrator of
     /// the same dimension and options); continuing then reproduces the original run
     /// bit for bit. The LU factors are recomputed from the stored Jacobian.
@@ -897,7 +919,7 @@ fn scaled_rms(v: &[f64], scal: &[f64]) -> f64 {
 ///
 /// Its FMU-state form is [`StateBytes`] (every `f64` bit for bit); the serde derives
 /// serve `simulation::Snapshot`'s.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RadauMemory {
     /// Dimension n.
     pub dim: usize,

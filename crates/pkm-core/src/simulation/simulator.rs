@@ -141,12 +141,27 @@ impl InputSignal {
 
 /// Everything that evolves: time and integration variables (the dependent coordinates
 /// are a function of them, `mechanism::anchors`).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, PartialEq, Default, Serialize, Deserialize)]
 pub struct MachineState {
     /// Time (s).
     pub t: f64,
     /// y = (q_a − q0, q_f, u_a, u_f).
     pub y: Vec<f64>,
+}
+
+/// `clone_from` reuses the allocation of `y` (the backup of every step).
+impl Clone for MachineState {
+    fn clone(&self) -> Self {
+        MachineState {
+            t: self.t,
+            y: self.y.clone(),
+        }
+    }
+
+    fn clone_from(&mut self, source: &Self) {
+        self.t = source.t;
+        self.y.clone_from(&source.y);
+    }
 }
 
 /// Runs `f` on the machine as a [`MachinePlant`].
@@ -293,8 +308,10 @@ pub struct Simulator {
     reference: Reference,
     command: CommandSignal,
     tracking: bool,
-    /// Scratch of the linearized step: the state at its start (never read otherwise).
+    /// Scratch of a step: the state at its start (read only to undo a failed step).
     backup: MachineState,
+    /// Scratch of a radau step: the integrator's memory at its start (likewise).
+    radau_backup: RadauMemory,
 }
 
 impl Simulator {
@@ -330,6 +347,7 @@ impl Simulator {
                 t: t0,
                 y: y.clone(),
             },
+            radau_backup: RadauMemory::default(),
             state: MachineState { t: t0, y },
             inputs: InputSignal {
                 t_ref: t0,
@@ -569,15 +587,18 @@ impl Simulator {
         if self.linear.is_some() {
             return self.step_linearized(t_comm, h, ends);
         }
-        let before = (self.state.clone(), self.integrator.memory());
+        // The state and the integrator's memory at the start, for a failed step, in
+        // buffers kept between steps.
+        self.backup.clone_from(&self.state);
+        self.integrator.memory_into(&mut self.radau_backup);
         match self.radau_to(t_end) {
             Ok(stats) => {
                 self.end_step(t_end);
                 Ok(stats)
             }
             Err(e) => {
-                self.state = before.0;
-                self.integrator.restore(&before.1)?;
+                self.state.clone_from(&self.backup);
+                self.integrator.restore(&self.radau_backup)?;
                 Err(e)
             }
         }
@@ -688,8 +709,8 @@ impl Simulator {
     /// radau otherwise, switching inside the step where the controller says so. On
     /// failure everything is as before the step.
     fn step_auto(&mut self, t_comm: f64, h: f64, ends: Option<SetpointEnds>) -> Result<StepStats> {
+        self.backup.clone_from(&self.state);
         let before = (
-            self.state.clone(),
             self.auto.clone(),
             self.linear.is_some(),
             self.inputs,
@@ -700,17 +721,17 @@ impl Simulator {
         let mut memory = None;
         let result = self.auto_advance(t_comm + h, ends, &mut memory);
         if result.is_err() {
-            self.state = before.0;
+            self.state.clone_from(&self.backup);
             if let Some(m) = memory {
                 self.integrator.restore(&m)?;
             }
-            self.auto = before.1;
-            if !before.2 {
+            self.auto = before.0;
+            if !before.1 {
                 self.linear = None;
             }
-            self.inputs = before.3;
-            self.command = before.4;
-            self.events.truncate(before.5);
+            self.inputs = before.2;
+            self.command = before.3;
+            self.events.truncate(before.4);
         }
         result
     }
@@ -815,12 +836,10 @@ impl Simulator {
         ends: Option<SetpointEnds>,
     ) -> Result<StepStats> {
         // The state at the start, for a failed step, in a buffer kept between steps.
-        let mut before = std::mem::take(&mut self.backup);
-        before.clone_from(&self.state);
+        self.backup.clone_from(&self.state);
         let result = self.linear_step(h, ends, true);
         match result {
             Ok(_) => {
-                self.backup = before;
                 self.end_step(t_comm + h);
                 Ok(StepStats {
                     steps: 1,
@@ -829,7 +848,7 @@ impl Simulator {
                 })
             }
             Err(e) => {
-                self.state = before;
+                self.state.clone_from(&self.backup);
                 Err(e)
             }
         }
