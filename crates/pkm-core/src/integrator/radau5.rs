@@ -768,21 +768,9 @@ impl Radau5 {
 
     /// Snapshot of everything that influences future results.
     pub fn memory(&self) -> RadauMemory {
-        RadauMemory {
-            dim: self.n,
-            h: self.h,
-            h_old: self.h_old,
-            first: self.first,
-            reject: self.reject,
-            faccon: self.faccon,
-            h_acc: self.h_acc,
-            err_acc: self.err_acc,
-            cont: self.cont.clone(),
-            jacobian: self.jac_valid.then(|| self.jac.clone()),
-            jacobian_t: self.jac_t,
-            lu_h: if self.jac_valid { self.lu_h } else { 0.0 },
-            stats: self.stats,
-        }
+        let mut m = RadauMemory::default();
+        self.memory_into(&mut m);
+        m
     }
 
     /// [`Radau5::memory`] into `m`, reusing its allocations (the backup before each
