@@ -297,6 +297,15 @@ impl MachineModel {
         q
     }
 
+    /// q = (q_a, q_f) into `q` from the integrated coordinates y_q = (q_a − q0, q_f) (the
+    /// first n of the state vector y).
+    pub fn configuration_from_state(&self, y_q: &[f64], q: &mut [f64]) {
+        q.copy_from_slice(y_q);
+        for (qk, q0) in q.iter_mut().zip(&self.params.q0) {
+            *qk += q0;
+        }
+    }
+
     /// Servo and actuator generalized forces on q_a: τ = Kp (q_ref − q_a) +
     /// Kd (q̇_ref − q̇_a) + τ_g(q_ref) + inputs (`dynamics::servo`).
     fn actuator_forces(

@@ -134,10 +134,8 @@ impl<'a> MachinePlant<'a> {
 
     fn coordinates(&self, y: &[f64]) -> Vec<f64> {
         let n = self.model.dofs();
-        let mut q = y[..n].to_vec();
-        for (qk, q0) in q.iter_mut().zip(&self.model.params.q0) {
-            *qk += q0;
-        }
+        let mut q = vec![0.0; n];
+        self.model.configuration_from_state(&y[..n], &mut q);
         q
     }
 }

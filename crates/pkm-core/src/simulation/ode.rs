@@ -62,10 +62,7 @@ impl OdeSystem for MachineOde<'_> {
 
     fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), String> {
         let n = self.model.dofs();
-        self.q.copy_from_slice(&y[..n]);
-        for (q, q0) in self.q.iter_mut().zip(&self.model.params.q0) {
-            *q += q0;
-        }
+        self.model.configuration_from_state(&y[..n], &mut self.q);
         let loads = self.inputs.at(t);
         match self.servo {
             None => self.model.accelerations(

@@ -939,10 +939,9 @@ impl Simulator {
     /// Independent coordinates q and speeds u.
     pub fn coordinates(&self) -> (Vec<f64>, Vec<f64>) {
         let n = self.model.dofs();
-        let mut q = self.state.y[..n].to_vec();
-        for (k, q0) in self.model.params.q0.iter().enumerate() {
-            q[k] += q0;
-        }
+        let mut q = vec![0.0; n];
+        self.model
+            .configuration_from_state(&self.state.y[..n], &mut q);
         (q, self.state.y[n..].to_vec())
     }
 
@@ -958,10 +957,7 @@ impl Simulator {
             let n = self.model.dofs();
             let mut q = [0.0; 6 + 6 * 2 * crate::link::shape_set::MAX_MODES];
             let q = &mut q[..n];
-            q.copy_from_slice(&self.state.y[..n]);
-            q.iter_mut()
-                .zip(&self.model.params.q0)
-                .for_each(|(qk, q0)| *qk += q0);
+            self.model.configuration_from_state(&self.state.y[..n], q);
             let (ke, pe) = lin.energy.energies(q, &self.state.y[n..]);
             return Ok(Outputs::from_kinematic(&v, ke, pe));
         }
