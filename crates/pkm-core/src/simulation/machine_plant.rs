@@ -40,6 +40,10 @@ pub fn input_count(tracking: bool) -> usize {
     if tracking { TRACKING_INPUTS } else { 9 }
 }
 
+/// An upper bound of the number of independent coordinates n_u = 6 + 3 (p_in + p_out),
+/// for buffers on the stack.
+pub(crate) const MAX_COORDINATES: usize = 6 + 6 * 2 * crate::link::shape_set::MAX_MODES;
+
 /// An input vector w of the plant on the stack (no allocation in a step): the nine
 /// loads, then with a commanded motion q_ref − q0 and q̇_ref.
 #[derive(Debug, Clone, Copy)]
@@ -259,8 +263,7 @@ impl EnergyModel {
     /// Δq = q − q*.
     pub fn energies(&self, q: &[f64], u: &[f64]) -> (f64, f64) {
         let n = q.len();
-        const MAX: usize = 6 + 6 * 2 * crate::link::shape_set::MAX_MODES;
-        let (mut dq, mut scratch) = ([0.0; MAX], [0.0; MAX]);
+        let (mut dq, mut scratch) = ([0.0; MAX_COORDINATES], [0.0; MAX_COORDINATES]);
         let dq = &mut dq[..n];
         dq.iter_mut()
             .zip(q.iter().zip(&self.q))

@@ -955,7 +955,7 @@ impl Simulator {
             lin.stepper.outputs(&self.state.y, &w, &mut v)?;
             // q = y[..n] + (q0, 0) on the stack.
             let n = self.model.dofs();
-            let mut q = [0.0; 6 + 6 * 2 * crate::link::shape_set::MAX_MODES];
+            let mut q = [0.0; super::machine_plant::MAX_COORDINATES];
             let q = &mut q[..n];
             self.model.configuration_from_state(&self.state.y[..n], q);
             let (ke, pe) = lin.energy.energies(q, &self.state.y[n..]);
