@@ -251,6 +251,35 @@ fn a_setpoint_outside_the_workspace_is_an_error_and_changes_nothing() {
     assert!(e.contains("q_cmd.theta[3]"), "{e}");
 }
 
+/// A setpoint whose inverse kinematics exists but at which the linearized method cannot
+/// linearise (carriage 2 turned by −1 rad: the flexible forward kinematics does not
+/// converge there): refused, the command as before, and refused again when repeated
+/// (found by the call-sequence fuzzer, seed 376: the repeat was accepted).
+#[test]
+fn a_setpoint_the_linearisation_refuses_leaves_the_command_as_it_was() {
+    for method in [SolverMethod::Linearized, SolverMethod::Auto] {
+        let options = SolverOptions {
+            method,
+            ..SolverOptions::default()
+        };
+        let mut sim = Simulator::new(model(), options, 0.0).unwrap();
+        let mut turned = Command::default();
+        turned.joints[1] = -1.0;
+        for attempt in 0..2 {
+            let e = sim.set_command(turned).unwrap_err().to_string();
+            assert!(e.contains("did not converge"), "{method:?} {attempt}: {e}");
+            assert_eq!(sim.command(), Command::default(), "{method:?} {attempt}");
+            assert!(!sim.is_tracking(), "{method:?} {attempt}");
+        }
+        // A command that can be linearised is taken afterwards.
+        let mut ok = Command::default();
+        ok.tool = [1e-4, 0.0, 0.0];
+        sim.set_command(ok).unwrap();
+        sim.step(0.0, 1e-4).unwrap();
+        assert_eq!(sim.command(), ok);
+    }
+}
+
 #[test]
 fn a_commanded_run_restores_bit_for_bit() {
     let m = model();

@@ -442,21 +442,35 @@ impl Simulator {
         command.validate()?;
         self.reference
             .joints(&self.model, &command, &Command::default())?;
-        self.command = CommandSignal {
+        let signal = CommandSignal {
             value: command,
             derivative: Command::default(),
             t_ref: self.state.t,
         };
-        self.start_tracking()
+        self.command_with_tracking(signal)
     }
 
     /// Sets the first derivatives of the commanded motion for the next step (velocity
     /// feed-forward).
     pub fn set_command_derivatives(&mut self, derivative: Command) -> Result<()> {
         derivative.validate()?;
-        self.command.derivative = derivative;
-        self.command.t_ref = self.state.t;
-        self.start_tracking()
+        let signal = CommandSignal {
+            derivative,
+            t_ref: self.state.t,
+            ..self.command
+        };
+        self.command_with_tracking(signal)
+    }
+
+    /// Takes `signal` as the command, starting the tracking it may need; if that fails
+    /// (the linearisation at the new setpoints), the command is as before.
+    fn command_with_tracking(&mut self, signal: CommandSignal) -> Result<()> {
+        let previous = std::mem::replace(&mut self.command, signal);
+        let result = self.start_tracking();
+        if result.is_err() {
+            self.command = previous;
+        }
+        result
     }
 
     /// The first nonzero command switches the linearized method to the setpoint inputs.
