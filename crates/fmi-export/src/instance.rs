@@ -154,34 +154,29 @@ pub trait CoSimModel: Sized + Clone + Send + 'static {
     fn deserialize(r: &mut ByteReader) -> Result<Self::State, String>;
 }
 
-/// The instance states of FMI 2.0 Co-Simulation.
+/// The instance states of FMI 2.0 Co-Simulation; the discriminant is the mode's code in
+/// the FMU state.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Mode {
     /// After fmi2Instantiate or fmi2Reset.
-    Instantiated,
+    Instantiated = 0,
     /// Between fmi2EnterInitializationMode and fmi2ExitInitializationMode.
-    InitializationMode,
+    InitializationMode = 1,
     /// Ready for fmi2DoStep.
-    StepComplete,
+    StepComplete = 2,
     /// After a step that returned fmi2Discard (the model failed; its state is at the start
     /// of the step).
-    StepFailed,
+    StepFailed = 3,
     /// After fmi2Terminate.
-    Terminated,
+    Terminated = 4,
     /// After a failure: only get, FMU state, reset and free.
-    Error,
+    Error = 5,
 }
 
 impl Mode {
     fn code(self) -> u8 {
-        match self {
-            Mode::Instantiated => 0,
-            Mode::InitializationMode => 1,
-            Mode::StepComplete => 2,
-            Mode::StepFailed => 3,
-            Mode::Terminated => 4,
-            Mode::Error => 5,
-        }
+        self as u8
     }
 
     fn from_code(c: u8) -> Option<Mode> {

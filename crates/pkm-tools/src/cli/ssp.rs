@@ -19,6 +19,7 @@
 //! is plain SSP 1.0 (annotations are open content).
 
 use super::args::Args;
+use fmi_export::instance::Value;
 use pkm_core::error::{Error, Result};
 use std::fmt::Write as _;
 use std::io::{Read as _, Write as _};
@@ -397,59 +398,45 @@ impl FmuInterface {
     }
 }
 
-/// A parameter value of the SSV parameter set, typed as the FMU variable it sets.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Value {
-    /// `<ssv:Real>`.
-    Real(f64),
-    /// `<ssv:Integer>`.
-    Integer(i32),
-    /// `<ssv:Boolean>`.
-    Boolean(bool),
-    /// `<ssv:String>`.
-    String(String),
+/// The start value of `v` as its type's value (None without a start).
+fn start_value(v: &ScalarVariable) -> std::result::Result<Option<Value>, String> {
+    let Some(s) = v.start.as_deref() else {
+        return Ok(None);
+    };
+    let bad = || format!("start '{s}' of {} is not a {}", v.name, v.ty.name());
+    Ok(Some(match v.ty {
+        ScalarType::Real => Value::Real(s.trim().parse().map_err(|_| bad())?),
+        ScalarType::Integer => Value::Integer(s.trim().parse().map_err(|_| bad())?),
+        ScalarType::Boolean => Value::Boolean(match s.trim() {
+            "true" | "1" => true,
+            "false" | "0" => false,
+            _ => return Err(bad()),
+        }),
+        ScalarType::String => Value::String(s.to_string()),
+        ScalarType::Enumeration => return Err(enumeration_refused(&v.name)),
+    }))
 }
 
-impl Value {
-    /// The start value of `v` as its type's value (None without a start).
-    fn start_of(v: &ScalarVariable) -> std::result::Result<Option<Value>, String> {
-        let Some(s) = v.start.as_deref() else {
-            return Ok(None);
-        };
-        let bad = || format!("start '{s}' of {} is not a {}", v.name, v.ty.name());
-        Ok(Some(match v.ty {
-            ScalarType::Real => Value::Real(s.trim().parse().map_err(|_| bad())?),
-            ScalarType::Integer => Value::Integer(s.trim().parse().map_err(|_| bad())?),
-            ScalarType::Boolean => Value::Boolean(match s.trim() {
-                "true" | "1" => true,
-                "false" | "0" => false,
-                _ => return Err(bad()),
-            }),
-            ScalarType::String => Value::String(s.to_string()),
-            ScalarType::Enumeration => return Err(enumeration_refused(&v.name)),
-        }))
+/// The variable type that holds `value`.
+fn value_type(value: &Value) -> ScalarType {
+    match value {
+        Value::Real(_) => ScalarType::Real,
+        Value::Integer(_) => ScalarType::Integer,
+        Value::Boolean(_) => ScalarType::Boolean,
+        Value::String(_) => ScalarType::String,
     }
+}
 
-    fn ty(&self) -> ScalarType {
-        match self {
-            Value::Real(_) => ScalarType::Real,
-            Value::Integer(_) => ScalarType::Integer,
-            Value::Boolean(_) => ScalarType::Boolean,
-            Value::String(_) => ScalarType::String,
-        }
-    }
-
-    /// The SSV element, e.g. `<ssv:Real value="0.02"/>` (reals in the shortest text that
-    /// reads back to the same f64).
-    fn ssv(&self) -> String {
-        let text = match self {
-            Value::Real(x) => format!("{x:?}"),
-            Value::Integer(i) => i.to_string(),
-            Value::Boolean(b) => b.to_string(),
-            Value::String(s) => esc(s),
-        };
-        format!("<ssv:{} value=\"{text}\"/>", self.ty().name())
-    }
+/// The SSV element of a parameter value, e.g. `<ssv:Real value="0.02"/>` (reals in the
+/// shortest text that reads back to the same f64).
+fn ssv_element(value: &Value) -> String {
+    let text = match value {
+        Value::Real(x) => format!("{x:?}"),
+        Value::Integer(i) => i.to_string(),
+        Value::Boolean(b) => b.to_string(),
+        Value::String(s) => esc(s),
+    };
+    format!("<ssv:{} value=\"{text}\"/>", value_type(value).name())
 }
 
 fn enumeration_refused(name: &str) -> String {
@@ -582,12 +569,12 @@ impl<'a> Component<'a> {
                 self.name
             )));
         }
-        if value.ty() != v.ty {
+        if value_type(&value) != v.ty {
             return Err(Error::Io(format!(
                 "{}.fmu: {name} is {}, not {}",
                 self.name,
                 v.ty.name(),
-                value.ty().name()
+                value_type(&value).name()
             )));
         }
         self.values.retain(|(w, _)| w.name != name);
@@ -626,7 +613,7 @@ impl<'a> Component<'a> {
                     out,
                     "                  <ssv:Parameter name=\"{}\">{}</ssv:Parameter>",
                     esc(&v.name),
-                    value.ssv()
+                    ssv_element(value)
                 );
             }
             out.push_str(
@@ -667,7 +654,7 @@ pub fn system_structure(
     for v in &process.variables {
         match v.causality.as_str() {
             "parameter" => {
-                let value = Value::start_of(v)
+                let value = start_value(v)
                     .map_err(|e| Error::Io(format!("{PROCESS}.fmu: {e}")))?
                     .ok_or_else(|| {
                         Error::Io(format!("{PROCESS}.fmu: parameter {} has no start", v.name))
@@ -686,16 +673,14 @@ pub fn system_structure(
     match cut.speed {
         Some(speed) => mf.set("n", Value::Real(speed))?,
         None => {
-            let start = Value::start_of(n)
+            let start = start_value(n)
                 .map_err(|e| Error::Io(format!("{PROCESS}.fmu: {e}")))?
                 .ok_or_else(|| Error::Io(format!("{PROCESS}.fmu: n has no start")))?;
             mf.set("n", start)?;
         }
     }
     let f_z = mf.var("f_z")?;
-    if let Some(start) =
-        Value::start_of(f_z).map_err(|e| Error::Io(format!("{PROCESS}.fmu: {e}")))?
-    {
+    if let Some(start) = start_value(f_z).map_err(|e| Error::Io(format!("{PROCESS}.fmu: {e}")))? {
         mf.set("f_z", start)?;
     }
 
@@ -948,7 +933,7 @@ mod tests {
                 Some(Start::Boolean(b)) => Some(Value::Boolean(b)),
                 Some(Start::String(s)) => Some(Value::String(s.to_string())),
             };
-            assert_eq!(Value::start_of(ours).unwrap(), start, "{}", table.name);
+            assert_eq!(start_value(ours).unwrap(), start, "{}", table.name);
         }
     }
 
