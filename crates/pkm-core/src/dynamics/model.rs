@@ -151,6 +151,12 @@ pub struct Workspace {
     config_ready: bool,
     /// `chol` is the factor of that M_s.
     chol_ready: bool,
+    /// The inputs (u, loads, servo target) of the last evaluation at `fk_q`, whose u̇
+    /// (`u_dot`) and motion (`motion`) an evaluation with the same bits returns
+    /// (valid with `force_ready`).
+    force_key: Vec<f64>,
+    motion: MotionSnapshot,
+    force_ready: bool,
 }
 
 impl Workspace {
@@ -286,6 +292,12 @@ impl MachineModel {
             fk_dep: None,
             config_ready: false,
             chol_ready: false,
+            force_key: vec![f64::NAN; n + FORCE_INPUTS],
+            motion: MotionSnapshot {
+                v_dep: Vec9::zeros(),
+                a_dep: Vec9::zeros(),
+            },
+            force_ready: false,
             anchors: PoseAnchors::new(self.params.q0),
         }
     }
@@ -348,6 +360,7 @@ impl MachineModel {
         }
         ws.config_ready = false;
         ws.chol_ready = false;
+        ws.force_ready = false;
         let (d, lu) = ws.anchors.solve(&self.mechanism, q)?;
         ws.fk_q.copy_from_slice(q);
         ws.fk_dep = Some((d, lu));
@@ -660,6 +673,18 @@ impl MachineModel {
         ws: &mut Workspace,
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
+        if ws.force_ready
+            && let Some((d, _)) = &ws.fk_dep
+            && same_bits(&ws.fk_q, q)
+            && force_key(u, loads, target).eq_bits(&ws.force_key)
+        {
+            // The same (q, u, inputs) as the last evaluation: its results, bit for bit
+            // (the start of a step after the outputs with unchanged inputs).
+            *dep = *d;
+            u_dot.copy_from_slice(ws.u_dot.as_slice());
+            return Ok(ws.motion);
+        }
+        ws.force_ready = false;
         let (v_dep, gamma) = self.assemble(q, u, loads, target, dep, ws)?;
         if !ws.chol_ready {
             ws.chol.as_mut_slice().copy_from_slice(ws.mass.as_slice());
@@ -682,7 +707,10 @@ impl MachineModel {
                 *a += g * ud;
             }
         }
-        Ok(MotionSnapshot { v_dep, a_dep })
+        ws.motion = MotionSnapshot { v_dep, a_dep };
+        force_key(u, loads, target).store(&mut ws.force_key);
+        ws.force_ready = true;
+        Ok(ws.motion)
     }
 
     /// The generalized mass matrix M_s(q) (for tests and the modal analysis).
@@ -848,6 +876,44 @@ fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
     }
 }
 
+/// Inputs of the force part besides q: the nine loads and the servo target.
+const FORCE_INPUTS: usize = 9 + 3 * ACTUATED;
+
+/// The key of the force memo: u, then the loads and the servo target.
+struct ForceKey<'a> {
+    u: &'a [f64],
+    inputs: [f64; FORCE_INPUTS],
+}
+
+fn force_key<'a>(u: &'a [f64], loads: &Loads, target: &ServoTarget) -> ForceKey<'a> {
+    let mut inputs = [0.0; FORCE_INPUTS];
+    inputs[..9].copy_from_slice(&loads.to_array());
+    let servo = [&target.q, &target.q_dot, &target.tau_g];
+    for (chunk, v) in inputs[9..].chunks_exact_mut(ACTUATED).zip(servo) {
+        chunk.copy_from_slice(v);
+    }
+    ForceKey { u, inputs }
+}
+
+impl ForceKey<'_> {
+    /// The key equals `stored` bit for bit.
+    fn eq_bits(&self, stored: &[f64]) -> bool {
+        let (su, si) = stored.split_at(self.u.len());
+        same_bits(su, self.u) && same_bits(si, &self.inputs)
+    }
+
+    fn store(&self, stored: &mut [f64]) {
+        let (su, si) = stored.split_at_mut(self.u.len());
+        su.copy_from_slice(self.u);
+        si.copy_from_slice(&self.inputs);
+    }
+}
+
+/// a and b hold the same bits (−0 differs from 0, NaN is never stored).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
 /// Σ x_i y_i in order.
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
@@ -919,6 +985,51 @@ mod tests {
         eval(&mut ws, &q_other, &u, &loads);
         model.pose(&q, &mut ws).unwrap();
         assert_eq!(eval(&mut ws, &q, &u2, &loads), fresh);
+    }
+
+    #[test]
+    fn force_memo_returns_the_last_evaluation_only_for_the_same_inputs() {
+        // A repeated (q, u, loads, target) returns the stored u̇; a change of any of them
+        // is evaluated afresh (each against a fresh workspace).
+        let model = MachineModel::new(MachineParameters::default()).unwrap();
+        let (q, u) = sample_state(&model);
+        let n = model.dofs();
+        let loads = Loads {
+            f_tool: [1.0, -2.0, 10.0],
+            ..Loads::default()
+        };
+        let target = ServoTarget::hold(&model);
+        let eval = |ws: &mut Workspace, u: &[f64], loads: &Loads, target: &ServoTarget| {
+            let mut dep = model.mechanism.initial_guess(&q);
+            let mut out = vec![0.0; n];
+            let m = model
+                .accelerations_with(&q, u, loads, target, &mut dep, ws, &mut out)
+                .unwrap();
+            (
+                bits(&out),
+                bits(m.v_dep.as_slice()),
+                bits(m.a_dep.as_slice()),
+            )
+        };
+        let mut ws = model.workspace();
+        let first = eval(&mut ws, &u, &loads, &target);
+        assert_eq!(eval(&mut ws, &u, &loads, &target), first);
+        let mut u2 = u.clone();
+        u2[n - 1] += 1e-3;
+        let mut loads2 = loads;
+        loads2.f_tool[0] = -loads2.f_tool[0];
+        let mut target2 = target;
+        target2.q[2] += 1e-4;
+        for (u, loads, target) in [
+            (&u2, &loads, &target),
+            (&u, &loads2, &target),
+            (&u, &loads, &target2),
+        ] {
+            let fresh = eval(&mut model.workspace(), u, loads, target);
+            assert_ne!(fresh.0, first.0);
+            assert_eq!(eval(&mut ws, u, loads, target), fresh);
+            eval(&mut ws, &u2, &loads2, &target2);
+        }
     }
 
     fn bits(v: &[f64]) -> Vec<u64> {
