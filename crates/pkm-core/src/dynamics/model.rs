@@ -866,13 +866,14 @@ fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
         let s = b[i] - dot(&a[n * i..n * i + i], &b[..i]);
         b[i] = s / a[n * i + i];
     }
-    // Backward: Lᵀ x = y.
+    // Backward: Lᵀ x = y by columns of Lᵀ (rows of L, contiguous): x_i, then
+    // b_k −= L(i, k) x_i for k < i.
     for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[n * k + i] * b[k];
+        let xi = b[i] / a[n * i + i];
+        b[i] = xi;
+        for (bk, l) in b[..i].iter_mut().zip(&a[n * i..n * i + i]) {
+            *bk -= l * xi;
         }
-        b[i] = s / a[n * i + i];
     }
 }
 
@@ -914,9 +915,23 @@ fn same_bits(a: &[f64], b: &[f64]) -> bool {
     a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
-/// Σ x_i y_i in order.
+/// Σ x_i y_i with four partial sums (independent additions: the factorization's inner
+/// products are otherwise one chain of dependent additions each).
 fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(p, q)| p * q)
+        .sum();
+    let mut acc = [0.0; 4];
+    for (p, q) in xc.zip(yc) {
+        for k in 0..4 {
+            acc[k] += p[k] * q[k];
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// C = 2ζ M (M⁻¹K)^{1/2} = 2ζ M V Ω Vᵀ M with M-orthonormal V (MODEL.md Sec. 5).
@@ -1029,6 +1044,40 @@ mod tests {
             assert_ne!(fresh.0, first.0);
             assert_eq!(eval(&mut ws, u, loads, target), fresh);
             eval(&mut ws, &u2, &loads2, &target2);
+        }
+    }
+
+    #[test]
+    fn dot_and_cholesky_solve_match_plain_references() {
+        // dot against the sum in order, for every remainder of the four partial sums;
+        // L Lᵀ x = b against nalgebra's Cholesky of a made-up SPD matrix.
+        for len in 0..14 {
+            let x: Vec<f64> = (0..len).map(|k| (k as f64 * 0.37).sin()).collect();
+            let y: Vec<f64> = (0..len).map(|k| (k as f64 * 0.91).cos()).collect();
+            let plain: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
+            assert!(
+                (dot(&x, &y) - plain).abs() <= 1e-15 * len as f64,
+                "length {len}"
+            );
+        }
+        let n = 13;
+        let r = DMatrix::from_fn(n, n, |i, j| ((3 * i + 7 * j) as f64 * 0.29).sin());
+        let a = &r * r.transpose() + DMatrix::identity(n, n) * 0.5;
+        let b: Vec<f64> = (0..n).map(|k| (k as f64 * 0.53).cos()).collect();
+        let reference = a
+            .clone()
+            .cholesky()
+            .unwrap()
+            .solve(&DVector::from_column_slice(&b));
+        let mut l = a.clone();
+        assert!(cholesky_factor_in_place(&mut l));
+        let mut x = b.clone();
+        cholesky_solve(&l, &mut x);
+        for (k, (xk, rk)) in x.iter().zip(reference.iter()).enumerate() {
+            assert!(
+                (xk - rk).abs() < 1e-11 * rk.abs().max(1.0),
+                "x[{k}]: {xk} vs {rk}"
+            );
         }
     }
 
