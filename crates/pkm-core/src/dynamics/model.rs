@@ -16,7 +16,7 @@ use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
 use crate::mechanism::anchors::PoseAnchors;
-use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_MODAL, S_PHI};
+use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainFrame, ChainLayout, S_MODAL, S_PHI};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
 use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
@@ -134,6 +134,8 @@ pub struct Workspace {
     ml: Vec<f64>,
     /// Platform inertia in {O}, R I_pf Rᵀ.
     iw: Matrix3<f64>,
+    /// The chain frames at the configuration (`Mechanism::frames`).
+    frames: [ChainFrame; CHAINS],
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
     hl: DVector<f64>,
@@ -279,6 +281,7 @@ impl MachineModel {
             w: vec![Vector3::zeros(); CHAINS * nb * ns],
             ml: vec![0.0; CHAINS * ns * ns],
             iw: Matrix3::zeros(),
+            frames: [ChainFrame::new(0.0, 0.0); CHAINS],
             alpha: vec![Vector3::zeros(); nb],
             rates: vec![0.0; ns],
             hl: DVector::zeros(ns),
@@ -413,7 +416,8 @@ impl MachineModel {
         ws: &mut Workspace,
     ) -> Result<()> {
         let mech = &self.mechanism;
-        mech.velocity_map_with(lu, q, dep, &mut ws.g)?;
+        ws.frames = mech.frames(q, dep);
+        mech.velocity_map_with(lu, q, &ws.frames, &mut ws.g)?;
         let n = self.dofs();
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
@@ -428,7 +432,7 @@ impl MachineModel {
         let (nbs, nss) = (nb * ns, ns * ns);
         for i in 0..CHAINS {
             let e = &mut ws.e[i * nbs..(i + 1) * nbs];
-            mech.chain(q, i, dep.phi[i]).velocity_basis(e);
+            mech.chain_in(q, dep, &ws.frames, i).velocity_basis(e);
             let w = &mut ws.w[i * nbs..(i + 1) * nbs];
             // W_bk = Σ_a G_ab E_ak.
             w.fill(Vector3::zeros());
@@ -559,7 +563,7 @@ impl MachineModel {
                 }
             }
         }
-        let c = mech.constraint_bias(q, u, dep, &v_dep);
+        let c = mech.constraint_bias_in(&ws.frames, q, u, dep, &v_dep);
         let gamma = lu
             .solve(&(-c))
             .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
@@ -572,7 +576,7 @@ impl MachineModel {
         // Links: f_l[j] = −Σ_b W_bj · α_b − gravity_j − M_l[j][φ] γ_i.
         for i in 0..CHAINS {
             mech.local_rates(u, i, v_dep[i], &mut ws.rates);
-            mech.chain(q, i, dep.phi[i])
+            mech.chain_in(q, dep, &ws.frames, i)
                 .acceleration_basis(&ws.rates, &mut ws.alpha);
             let e = &ws.e[i * nbs..(i + 1) * nbs];
             let w = &ws.w[i * nbs..(i + 1) * nbs];

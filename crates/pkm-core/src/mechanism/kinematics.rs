@@ -111,6 +111,28 @@ impl Mechanism {
         )
     }
 
+    /// [`Mechanism::chain`] in the frame of chain i at (q, `dep`), from [`Mechanism::frames`].
+    pub fn chain_in<'a>(
+        &self,
+        q: &'a [f64],
+        dep: &DependentState,
+        frames: &[ChainFrame; CHAINS],
+        i: usize,
+    ) -> ChainKinematics<'a> {
+        ChainKinematics {
+            layout: self.layout,
+            frame: frames[i],
+            config: self.chain_config(q, i, dep.phi[i]),
+            base_radius: self.geometry.base_radius,
+        }
+    }
+
+    /// The frames of the three chains at (θ_i, φ_i): computed once per configuration and
+    /// shared by the velocity map, the link blocks and the force part of eq. (18).
+    pub fn frames(&self, q: &[f64], dep: &DependentState) -> [ChainFrame; CHAINS] {
+        std::array::from_fn(|i| ChainFrame::new(q[theta_index(i)], dep.phi[i]))
+    }
+
     /// Deflections at the tip, (w_in(L), w_out(L)), of link i.
     fn tip_deflection(&self, q: &[f64], i: usize) -> (f64, f64) {
         let o = self.modal_offset(i);
@@ -123,7 +145,11 @@ impl Mechanism {
 
     /// Tip r_i(L) of link i and its frame: r(L) = C + L u + w_in(L) n_in + w_out(L) e_t.
     fn tip(&self, q: &[f64], i: usize, phi: f64) -> (Vector3<f64>, ChainFrame, f64, f64) {
-        let f = ChainFrame::new(q[theta_index(i)], phi);
+        self.tip_in(q, i, ChainFrame::new(q[theta_index(i)], phi))
+    }
+
+    /// [`Mechanism::tip`] in a given frame of chain i.
+    fn tip_in(&self, q: &[f64], i: usize, f: ChainFrame) -> (Vector3<f64>, ChainFrame, f64, f64) {
         let (w_in, w_out) = self.tip_deflection(q, i);
         let c = self.geometry.base_radius * f.er + q[d_index(i)] * Vector3::z();
         let r = c + self.geometry.link_length * f.u + w_in * f.n_in + w_out * f.et;
@@ -139,7 +165,12 @@ impl Mechanism {
     /// θ: (R_b − L cos φ + w_in sin φ) e_t − w_out e_r;  d: e_z;  φ: L n_in − w_in u;
     /// q_in,m: φ_m(L) n_in;  q_out,m: ψ_m(L) e_t.
     pub fn link_tip_jacobian(&self, q: &[f64], i: usize, phi: f64, out: &mut [Vector3<f64>]) {
-        let (_, f, w_in, w_out) = self.tip(q, i, phi);
+        self.link_tip_jacobian_in(q, i, ChainFrame::new(q[theta_index(i)], phi), out);
+    }
+
+    /// [`Mechanism::link_tip_jacobian`] in a given frame of chain i.
+    fn link_tip_jacobian_in(&self, q: &[f64], i: usize, f: ChainFrame, out: &mut [Vector3<f64>]) {
+        let (_, f, w_in, w_out) = self.tip_in(q, i, f);
         let l = self.geometry.link_length;
         out[S_THETA] =
             (self.geometry.base_radius - l * f.cphi + w_in * f.sphi) * f.et - w_out * f.er;
@@ -325,18 +356,19 @@ impl Mechanism {
     /// LU of H_dep (for the acceleration terms).
     pub fn velocity_map(&self, q: &[f64], dep: &DependentState, g: &mut Mat9xN) -> Result<Lu9> {
         let lu = self.factor_dependent(q, dep)?;
-        self.velocity_map_with(&lu, q, dep, g)?;
+        self.velocity_map_with(&lu, q, &self.frames(q, dep), g)?;
         Ok(lu)
     }
 
-    /// G = −H_dep⁻¹ H_ind with a given LU of H_dep. H_ind is block sparse (chain i's
+    /// G = −H_dep⁻¹ H_ind (eq. 16) with a given LU of H_dep and the chain frames at the
+    /// configuration ([`Mechanism::frames`]). H_ind is block sparse (chain i's
     /// coordinates only enter rows 3i..3i+3), so G's columns are combinations of three
     /// columns of H_dep⁻¹.
     pub fn velocity_map_with(
         &self,
         lu: &Lu9,
         q: &[f64],
-        dep: &DependentState,
+        frames: &[ChainFrame; CHAINS],
         g: &mut Mat9xN,
     ) -> Result<()> {
         let hinv = lu
@@ -345,7 +377,7 @@ impl Mechanism {
         let mut col = [Vector3::zeros(); S_MODAL + 2 * crate::link::shape_set::MAX_MODES];
         let gs = g.as_mut_slice();
         for i in 0..CHAINS {
-            self.link_tip_jacobian(q, i, dep.phi[i], &mut col);
+            self.link_tip_jacobian_in(q, i, frames[i], &mut col);
             let o = self.modal_offset(i);
             let cols = [(theta_index(i), S_THETA), (d_index(i), S_D)]
                 .into_iter()
@@ -372,12 +404,24 @@ impl Mechanism {
         dep: &DependentState,
         v_dep: &Vec9,
     ) -> Vec9 {
+        self.constraint_bias_in(&self.frames(q, dep), q, u, dep, v_dep)
+    }
+
+    /// [`Mechanism::constraint_bias`] with the chain frames of [`Mechanism::frames`].
+    pub fn constraint_bias_in(
+        &self,
+        frames: &[ChainFrame; CHAINS],
+        q: &[f64],
+        u: &[f64],
+        dep: &DependentState,
+        v_dep: &Vec9,
+    ) -> Vec9 {
         let omega = Vector3::new(v_dep[6], v_dep[7], v_dep[8]);
         let l = self.geometry.link_length;
         let rbase = self.geometry.base_radius;
         let mut c = Vec9::zeros();
-        for i in 0..CHAINS {
-            let (_, f, w_in, w_out) = self.tip(q, i, dep.phi[i]);
+        for (i, frame) in frames.iter().enumerate() {
+            let (_, f, w_in, w_out) = self.tip_in(q, i, *frame);
             let (wd_in, wd_out) = self.tip_deflection(u, i);
             let (th, ph) = (u[theta_index(i)], v_dep[i]);
             let n_dot = f.sphi * th * f.et - ph * f.u;
