@@ -16,7 +16,7 @@ use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
 use crate::mechanism::anchors::PoseAnchors;
-use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainLayout, S_MODAL, S_PHI};
+use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainFrame, ChainLayout, S_MODAL, S_PHI};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
 use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
@@ -134,6 +134,8 @@ pub struct Workspace {
     ml: Vec<f64>,
     /// Platform inertia in {O}, R I_pf Rᵀ.
     iw: Matrix3<f64>,
+    /// The chain frames at the configuration (`Mechanism::frames`).
+    frames: [ChainFrame; CHAINS],
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
     hl: DVector<f64>,
@@ -151,6 +153,12 @@ pub struct Workspace {
     config_ready: bool,
     /// `chol` is the factor of that M_s.
     chol_ready: bool,
+    /// The inputs (u, loads, servo target) of the last evaluation at `fk_q`, whose u̇
+    /// (`u_dot`) and motion (`motion`) an evaluation with the same bits returns
+    /// (valid with `force_ready`).
+    force_key: Vec<f64>,
+    motion: MotionSnapshot,
+    force_ready: bool,
 }
 
 impl Workspace {
@@ -273,6 +281,7 @@ impl MachineModel {
             w: vec![Vector3::zeros(); CHAINS * nb * ns],
             ml: vec![0.0; CHAINS * ns * ns],
             iw: Matrix3::zeros(),
+            frames: [ChainFrame::new(0.0, 0.0); CHAINS],
             alpha: vec![Vector3::zeros(); nb],
             rates: vec![0.0; ns],
             hl: DVector::zeros(ns),
@@ -286,6 +295,12 @@ impl MachineModel {
             fk_dep: None,
             config_ready: false,
             chol_ready: false,
+            force_key: vec![f64::NAN; n + FORCE_INPUTS],
+            motion: MotionSnapshot {
+                v_dep: Vec9::zeros(),
+                a_dep: Vec9::zeros(),
+            },
+            force_ready: false,
             anchors: PoseAnchors::new(self.params.q0),
         }
     }
@@ -348,6 +363,7 @@ impl MachineModel {
         }
         ws.config_ready = false;
         ws.chol_ready = false;
+        ws.force_ready = false;
         let (d, lu) = ws.anchors.solve(&self.mechanism, q)?;
         ws.fk_q.copy_from_slice(q);
         ws.fk_dep = Some((d, lu));
@@ -400,7 +416,8 @@ impl MachineModel {
         ws: &mut Workspace,
     ) -> Result<()> {
         let mech = &self.mechanism;
-        mech.velocity_map_with(lu, q, dep, &mut ws.g)?;
+        ws.frames = mech.frames(q, dep);
+        mech.velocity_map_with(lu, q, &ws.frames, &mut ws.g)?;
         let n = self.dofs();
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
@@ -415,7 +432,7 @@ impl MachineModel {
         let (nbs, nss) = (nb * ns, ns * ns);
         for i in 0..CHAINS {
             let e = &mut ws.e[i * nbs..(i + 1) * nbs];
-            mech.chain(q, i, dep.phi[i]).velocity_basis(e);
+            mech.chain_in(q, dep, &ws.frames, i).velocity_basis(e);
             let w = &mut ws.w[i * nbs..(i + 1) * nbs];
             // W_bk = Σ_a G_ab E_ak.
             w.fill(Vector3::zeros());
@@ -546,7 +563,7 @@ impl MachineModel {
                 }
             }
         }
-        let c = mech.constraint_bias(q, u, dep, &v_dep);
+        let c = mech.constraint_bias_in(&ws.frames, q, u, dep, &v_dep);
         let gamma = lu
             .solve(&(-c))
             .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
@@ -559,7 +576,7 @@ impl MachineModel {
         // Links: f_l[j] = −Σ_b W_bj · α_b − gravity_j − M_l[j][φ] γ_i.
         for i in 0..CHAINS {
             mech.local_rates(u, i, v_dep[i], &mut ws.rates);
-            mech.chain(q, i, dep.phi[i])
+            mech.chain_in(q, dep, &ws.frames, i)
                 .acceleration_basis(&ws.rates, &mut ws.alpha);
             let e = &ws.e[i * nbs..(i + 1) * nbs];
             let w = &ws.w[i * nbs..(i + 1) * nbs];
@@ -660,6 +677,18 @@ impl MachineModel {
         ws: &mut Workspace,
         u_dot: &mut [f64],
     ) -> Result<MotionSnapshot> {
+        if ws.force_ready
+            && let Some((d, _)) = &ws.fk_dep
+            && same_bits(&ws.fk_q, q)
+            && force_key(u, loads, target).eq_bits(&ws.force_key)
+        {
+            // The same (q, u, inputs) as the last evaluation: its results, bit for bit
+            // (the start of a step after the outputs with unchanged inputs).
+            *dep = *d;
+            u_dot.copy_from_slice(ws.u_dot.as_slice());
+            return Ok(ws.motion);
+        }
+        ws.force_ready = false;
         let (v_dep, gamma) = self.assemble(q, u, loads, target, dep, ws)?;
         if !ws.chol_ready {
             ws.chol.as_mut_slice().copy_from_slice(ws.mass.as_slice());
@@ -682,7 +711,10 @@ impl MachineModel {
                 *a += g * ud;
             }
         }
-        Ok(MotionSnapshot { v_dep, a_dep })
+        ws.motion = MotionSnapshot { v_dep, a_dep };
+        force_key(u, loads, target).store(&mut ws.force_key);
+        ws.force_ready = true;
+        Ok(ws.motion)
     }
 
     /// The generalized mass matrix M_s(q) (for tests and the modal analysis).
@@ -838,19 +870,72 @@ fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
         let s = b[i] - dot(&a[n * i..n * i + i], &b[..i]);
         b[i] = s / a[n * i + i];
     }
-    // Backward: Lᵀ x = y.
+    // Backward: Lᵀ x = y by columns of Lᵀ (rows of L, contiguous): x_i, then
+    // b_k −= L(i, k) x_i for k < i.
     for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[n * k + i] * b[k];
+        let xi = b[i] / a[n * i + i];
+        b[i] = xi;
+        for (bk, l) in b[..i].iter_mut().zip(&a[n * i..n * i + i]) {
+            *bk -= l * xi;
         }
-        b[i] = s / a[n * i + i];
     }
 }
 
-/// Σ x_i y_i in order.
+/// Inputs of the force part besides q: the nine loads and the servo target.
+const FORCE_INPUTS: usize = 9 + 3 * ACTUATED;
+
+/// The key of the force memo: u, then the loads and the servo target.
+struct ForceKey<'a> {
+    u: &'a [f64],
+    inputs: [f64; FORCE_INPUTS],
+}
+
+fn force_key<'a>(u: &'a [f64], loads: &Loads, target: &ServoTarget) -> ForceKey<'a> {
+    let mut inputs = [0.0; FORCE_INPUTS];
+    inputs[..9].copy_from_slice(&loads.to_array());
+    let servo = [&target.q, &target.q_dot, &target.tau_g];
+    for (chunk, v) in inputs[9..].chunks_exact_mut(ACTUATED).zip(servo) {
+        chunk.copy_from_slice(v);
+    }
+    ForceKey { u, inputs }
+}
+
+impl ForceKey<'_> {
+    /// The key equals `stored` bit for bit.
+    fn eq_bits(&self, stored: &[f64]) -> bool {
+        let (su, si) = stored.split_at(self.u.len());
+        same_bits(su, self.u) && same_bits(si, &self.inputs)
+    }
+
+    fn store(&self, stored: &mut [f64]) {
+        let (su, si) = stored.split_at_mut(self.u.len());
+        su.copy_from_slice(self.u);
+        si.copy_from_slice(&self.inputs);
+    }
+}
+
+/// a and b hold the same bits (−0 differs from 0, NaN is never stored).
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// Σ x_i y_i with four partial sums (independent additions: the factorization's inner
+/// products are otherwise one chain of dependent additions each).
 fn dot(x: &[f64], y: &[f64]) -> f64 {
-    x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
+    let (xc, yc) = (x.chunks_exact(4), y.chunks_exact(4));
+    let tail: f64 = xc
+        .remainder()
+        .iter()
+        .zip(yc.remainder())
+        .map(|(p, q)| p * q)
+        .sum();
+    let mut acc = [0.0; 4];
+    for (p, q) in xc.zip(yc) {
+        for k in 0..4 {
+            acc[k] += p[k] * q[k];
+        }
+    }
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
 }
 
 /// C = 2ζ M (M⁻¹K)^{1/2} = 2ζ M V Ω Vᵀ M with M-orthonormal V (MODEL.md Sec. 5).
@@ -919,6 +1004,85 @@ mod tests {
         eval(&mut ws, &q_other, &u, &loads);
         model.pose(&q, &mut ws).unwrap();
         assert_eq!(eval(&mut ws, &q, &u2, &loads), fresh);
+    }
+
+    #[test]
+    fn force_memo_returns_the_last_evaluation_only_for_the_same_inputs() {
+        // A repeated (q, u, loads, target) returns the stored u̇; a change of any of them
+        // is evaluated afresh (each against a fresh workspace).
+        let model = MachineModel::new(MachineParameters::default()).unwrap();
+        let (q, u) = sample_state(&model);
+        let n = model.dofs();
+        let loads = Loads {
+            f_tool: [1.0, -2.0, 10.0],
+            ..Loads::default()
+        };
+        let target = ServoTarget::hold(&model);
+        let eval = |ws: &mut Workspace, u: &[f64], loads: &Loads, target: &ServoTarget| {
+            let mut dep = model.mechanism.initial_guess(&q);
+            let mut out = vec![0.0; n];
+            let m = model
+                .accelerations_with(&q, u, loads, target, &mut dep, ws, &mut out)
+                .unwrap();
+            (
+                bits(&out),
+                bits(m.v_dep.as_slice()),
+                bits(m.a_dep.as_slice()),
+            )
+        };
+        let mut ws = model.workspace();
+        let first = eval(&mut ws, &u, &loads, &target);
+        assert_eq!(eval(&mut ws, &u, &loads, &target), first);
+        let mut u2 = u.clone();
+        u2[n - 1] += 1e-3;
+        let mut loads2 = loads;
+        loads2.f_tool[0] = -loads2.f_tool[0];
+        let mut target2 = target;
+        target2.q[2] += 1e-4;
+        for (u, loads, target) in [
+            (&u2, &loads, &target),
+            (&u, &loads2, &target),
+            (&u, &loads, &target2),
+        ] {
+            let fresh = eval(&mut model.workspace(), u, loads, target);
+            assert_ne!(fresh.0, first.0);
+            assert_eq!(eval(&mut ws, u, loads, target), fresh);
+            eval(&mut ws, &u2, &loads2, &target2);
+        }
+    }
+
+    #[test]
+    fn dot_and_cholesky_solve_match_plain_references() {
+        // dot against the sum in order, for every remainder of the four partial sums;
+        // L Lᵀ x = b against nalgebra's Cholesky of a made-up SPD matrix.
+        for len in 0..14 {
+            let x: Vec<f64> = (0..len).map(|k| (k as f64 * 0.37).sin()).collect();
+            let y: Vec<f64> = (0..len).map(|k| (k as f64 * 0.91).cos()).collect();
+            let plain: f64 = x.iter().zip(&y).map(|(a, b)| a * b).sum();
+            assert!(
+                (dot(&x, &y) - plain).abs() <= 1e-15 * len as f64,
+                "length {len}"
+            );
+        }
+        let n = 13;
+        let r = DMatrix::from_fn(n, n, |i, j| ((3 * i + 7 * j) as f64 * 0.29).sin());
+        let a = &r * r.transpose() + DMatrix::identity(n, n) * 0.5;
+        let b: Vec<f64> = (0..n).map(|k| (k as f64 * 0.53).cos()).collect();
+        let reference = a
+            .clone()
+            .cholesky()
+            .unwrap()
+            .solve(&DVector::from_column_slice(&b));
+        let mut l = a.clone();
+        assert!(cholesky_factor_in_place(&mut l));
+        let mut x = b.clone();
+        cholesky_solve(&l, &mut x);
+        for (k, (xk, rk)) in x.iter().zip(reference.iter()).enumerate() {
+            assert!(
+                (xk - rk).abs() < 1e-11 * rk.abs().max(1.0),
+                "x[{k}]: {xk} vs {rk}"
+            );
+        }
     }
 
     fn bits(v: &[f64]) -> Vec<u64> {
