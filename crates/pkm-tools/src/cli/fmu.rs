@@ -130,7 +130,9 @@ pub fn plot_tooltip_cmd(mut args: Args) -> Result<String> {
 /// `pkm bench-fmu [--stop S] [--repeat N] [--method radau|linearized|auto|all]`: the cost
 /// of `fmi2DoStep` through the C API (the exported functions, called as an importer
 /// would) at h = 1e-5 and 1e-4, running the paper's impulse from t = 0 to `stop`
-/// (default 0.02 s), best of `repeat` (3), for one solver method or all (default).
+/// (default 0.02 s), best of `repeat` (3), for one solver method or all (default). The
+/// first step (its propagator or Jacobian is set up then) is also left out: the steady
+/// cost per step.
 pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     use pkm_flex::fmi::api::*;
     use pkm_flex::fmi::types::*;
@@ -175,6 +177,7 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
         for h in [1e-5, 1e-4] {
             let n = (stop / h).round() as usize;
             let mut best = (f64::INFINITY, f64::INFINITY);
+            let mut best_steady = (f64::INFINITY, f64::INFINITY);
             for _ in 0..repeat {
                 // SAFETY: the FMI calling sequence on an instance created here.
                 unsafe {
@@ -192,7 +195,12 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
                     let mut step_time = 0.0;
                     let mut y = [0.0; 3];
                     let total = std::time::Instant::now();
+                    let (mut first_step, mut after_first) = (0.0, total);
                     for k in 0..n {
+                        if k == 1 {
+                            first_step = step_time;
+                            after_first = std::time::Instant::now();
+                        }
                         let t = k as f64 * h;
                         let f = impulse.tool_load(t);
                         ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
@@ -208,19 +216,27 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
                         )?;
                     }
                     let wall = total.elapsed().as_secs_f64();
+                    let steady = (step_time - first_step, after_first.elapsed().as_secs_f64());
                     fmi2FreeInstance(c);
                     if wall < best.1 {
                         best = (step_time, wall);
                     }
+                    if steady.1 < best_steady.1 {
+                        best_steady = steady;
+                    }
                 }
             }
+            let per = |s: f64, steps: usize| s / steps.max(1) as f64 * 1e6;
             out += &format!(
                 "  {method_name:<10} h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
-             simulated, {:.2} µs per step ({:.3}x real time)\n",
-                best.0 / n as f64 * 1e6,
+             simulated, {:.2} µs per step ({:.3}x real time); without the first step: fmi2DoStep {:.2} µs, \
+             whole loop {:.2} µs per step\n",
+                per(best.0, n),
                 best.1,
-                best.1 / n as f64 * 1e6,
-                stop / best.1
+                per(best.1, n),
+                stop / best.1,
+                per(best_steady.0, n.saturating_sub(1)),
+                per(best_steady.1, n.saturating_sub(1)),
             );
         }
     }
