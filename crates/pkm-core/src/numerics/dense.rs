@@ -3,66 +3,123 @@
 //! forms. One rule makes them reproducible: every y[i] adds its column terms a_ic x_c
 //! in increasing c, one rounding per product and one per sum, exactly as the loop
 //! `for c { for i { y[i] += a[i + rows c] x[c] } }` does. The kernels are faster only
-//! because they visit four columns per pass over y (one load and store of y instead of
-//! four) and skip blocks of columns with x_c = 0, and the compiler vectorises over i: two rows
-//! at a time with the x86-64 baseline (SSE2), four where the processor has AVX (checked
-//! at run time). Neither uses fused multiply–add, so both round alike: the same bits
-//! with and without AVX.
+//! because they visit eight columns per pass over y (one load and store of y instead of
+//! eight) and skip blocks of columns with x_c = 0, and they run over i two rows at a time
+//! with the x86-64 baseline (SSE2, by the compiler), four where the processor has AVX
+//! (checked at run time; by intrinsics). Neither uses fused multiply–add, so both round
+//! alike: the same bits with and without AVX.
 
 /// y ← y + A x for the column-major A of `y.len()` rows and `x.len()` columns; a block
-/// of four columns with x_c = 0 for all four is skipped (it adds nothing but, at most,
-/// the sign of a zero).
+/// of columns with x_c = 0 for all is skipped (it adds nothing but, at most, the sign of a
+/// zero: none when y starts at +0).
 pub fn add_matrix_vector(y: &mut [f64], a: &[f64], x: &[f64]) {
-    assert_eq!(a.len(), y.len() * x.len(), "A must be rows × x.len()");
+    add_matrix_vectors(y, &[(a, x)]);
+}
+
+/// y ← y + A₁ x₁ + A₂ x₂ + …, in this order (the same bits as one call of
+/// [`add_matrix_vector`] per product), in one pass over y per eight columns.
+pub fn add_matrix_vectors(y: &mut [f64], products: &[(&[f64], &[f64])]) {
+    for (a, x) in products {
+        assert_eq!(a.len(), y.len() * x.len(), "A must be rows × x.len()");
+    }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the processor has AVX (checked just above).
-        unsafe { add_matrix_vector_avx(y, a, x) };
+        unsafe { add_matrix_vectors_avx(y, products) };
         return;
     }
-    add_matrix_vector_body(y, a, x);
+    add_matrix_vectors_body::<false>(y, products);
 }
 
-/// [`add_matrix_vector_body`] compiled for AVX: the same operations in the same order,
-/// four lanes.
+/// [`add_matrix_vectors_body`] with AVX: the same operations in the same order, four
+/// rows at a time.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-fn add_matrix_vector_avx(y: &mut [f64], a: &[f64], x: &[f64]) {
-    add_matrix_vector_body(y, a, x);
+fn add_matrix_vectors_avx(y: &mut [f64], products: &[(&[f64], &[f64])]) {
+    add_matrix_vectors_body::<true>(y, products);
 }
 
+/// Columns per pass over y.
+const PASS: usize = 8;
+
+/// Each product by passes of eight columns, then 4, 2, 1; a pass whose x_c are all zero
+/// is skipped. `AVX` only from [`add_matrix_vectors_avx`].
 #[inline(always)]
-fn add_matrix_vector_body(y: &mut [f64], a: &[f64], x: &[f64]) {
+fn add_matrix_vectors_body<const AVX: bool>(y: &mut [f64], products: &[(&[f64], &[f64])]) {
     let rows = y.len();
     if rows == 0 {
         return;
     }
-    let mut columns = a.chunks_exact(rows).zip(x);
-    let blocks = x.len() / 4;
-    for _ in 0..blocks {
-        let (Some((a0, &x0)), Some((a1, &x1)), Some((a2, &x2)), Some((a3, &x3))) = (
-            columns.next(),
-            columns.next(),
-            columns.next(),
-            columns.next(),
-        ) else {
-            unreachable!("x.len() / 4 blocks of four columns")
-        };
-        if x0 == 0.0 && x1 == 0.0 && x2 == 0.0 && x3 == 0.0 {
-            continue;
-        }
-        // y ← (((y + a₀x₀) + a₁x₁) + a₂x₂) + a₃x₃
-        for ((((yi, b0), b1), b2), b3) in y.iter_mut().zip(a0).zip(a1).zip(a2).zip(a3) {
-            *yi = (((*yi + b0 * x0) + b1 * x1) + b2 * x2) + b3 * x3;
-        }
-    }
-    for (ac, &xc) in columns {
-        if xc != 0.0 {
-            for (yi, ai) in y.iter_mut().zip(ac) {
-                *yi += ai * xc;
+    for (a, x) in products {
+        let (mut a, mut x): (&[f64], &[f64]) = (a, x);
+        for width in [PASS, 4, 2, 1] {
+            while x.len() >= width {
+                let (xs, x_rest) = x.split_at(width);
+                let (block, a_rest) = a.split_at(rows * width);
+                if xs.iter().any(|&v| v != 0.0) {
+                    match width {
+                        PASS => pass::<PASS, AVX>(y, block, xs),
+                        4 => pass::<4, AVX>(y, block, xs),
+                        2 => pass::<2, AVX>(y, block, xs),
+                        _ => pass::<1, AVX>(y, block, xs),
+                    }
+                }
+                (a, x) = (a_rest, x_rest);
             }
         }
     }
+}
+
+/// y_i ← (((y_i + a_{i0}x₀) + a_{i1}x₁) + …) + a_{i,K−1}x_{K−1} for the K columns of the
+/// column-major `block`.
+#[inline(always)]
+fn pass<const K: usize, const AVX: bool>(y: &mut [f64], block: &[f64], xs: &[f64]) {
+    let rows = y.len();
+    let columns: [&[f64]; K] = std::array::from_fn(|k| &block[rows * k..rows * (k + 1)]);
+    let xs: [f64; K] = std::array::from_fn(|k| xs[k]);
+    // SAFETY: AVX is true only in add_matrix_vectors_avx, called where the processor has
+    // AVX.
+    #[cfg(target_arch = "x86_64")]
+    let done = if AVX {
+        unsafe { pass_avx::<K>(y, &columns, &xs) }
+    } else {
+        0
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let done = 0;
+    for i in done..rows {
+        let mut v = y[i];
+        for k in 0..K {
+            v += columns[k][i] * xs[k];
+        }
+        y[i] = v;
+    }
+}
+
+/// [`pass`] over the rows in blocks of four (AVX, no FMA); returns the rows done.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+fn pass_avx<const K: usize>(y: &mut [f64], columns: &[&[f64]; K], xs: &[f64; K]) -> usize {
+    use std::arch::x86_64::*;
+    let mut xv = [_mm256_setzero_pd(); K];
+    for k in 0..K {
+        xv[k] = _mm256_set1_pd(xs[k]);
+    }
+    let blocks = y.len() / 4;
+    for b in 0..blocks {
+        let r = 4 * b;
+        // SAFETY: r + 4 ≤ y.len(), the length of every column (sliced by `pass`).
+        unsafe {
+            let mut acc = _mm256_loadu_pd(y.as_ptr().add(r));
+            for k in 0..K {
+                let a = _mm256_loadu_pd(columns[k].as_ptr().add(r));
+                acc = _mm256_add_pd(acc, _mm256_mul_pd(a, xv[k]));
+            }
+            _mm256_storeu_pd(y.as_mut_ptr().add(r), acc);
+        }
+    }
+    4 * blocks
 }
 
 /// The quadratic form xᵀ A x of a column-major square A: Σ_c x_c (A x)_c, with A x by
@@ -121,9 +178,37 @@ mod tests {
             add_matrix_vector(&mut fast, &a, &x);
             column_by_column(&mut plain, &a, &x);
             // The x86-64 baseline path, also where the processor has AVX.
-            add_matrix_vector_body(&mut baseline, &a, &x);
+            add_matrix_vectors_body::<false>(&mut baseline, &[(&a, &x)]);
             assert_eq!(fast, plain, "{rows} × {cols}");
             assert_eq!(baseline, plain, "{rows} × {cols}, baseline path");
+        }
+    }
+
+    #[test]
+    fn consecutive_products_equal_the_column_by_column_loops_bit_for_bit() {
+        // Column counts that leave every remainder of the passes of eight (and 4, 2, 1).
+        for rows in [1, 5, 18, 33, 36] {
+            let widths = [36, 10, 10, 3, 1, 7];
+            let a: Vec<Vec<f64>> = (0..widths.len())
+                .map(|k| values(rows * widths[k], 11 + k as u64))
+                .collect();
+            let mut x: Vec<Vec<f64>> = (0..widths.len())
+                .map(|k| values(widths[k], 21 + k as u64))
+                .collect();
+            x[1][2] = 0.0;
+            x[2].fill(0.0);
+            x[2][9] = 1.5;
+            let y0 = values(rows, 98);
+            let products: Vec<(&[f64], &[f64])> =
+                a.iter().zip(&x).map(|(a, x)| (&a[..], &x[..])).collect();
+            let (mut fast, mut plain, mut baseline) = (y0.clone(), y0.clone(), y0);
+            add_matrix_vectors(&mut fast, &products);
+            add_matrix_vectors_body::<false>(&mut baseline, &products);
+            for (a, x) in &products {
+                column_by_column(&mut plain, a, x);
+            }
+            assert_eq!(fast, plain, "{rows} rows");
+            assert_eq!(baseline, plain, "{rows} rows, baseline path");
         }
     }
 

@@ -551,9 +551,7 @@ impl LinearizedStepper {
         g[..m].copy_from_slice(w);
         g[m] = 1.0;
         g_dot[..m].copy_from_slice(w_dot);
-        dense::add_matrix_vector(next, &p.phi, z);
-        dense::add_matrix_vector(next, &p.gamma1, g);
-        dense::add_matrix_vector(next, &p.gamma2, g_dot);
+        dense::add_matrix_vectors(next, &[(&p.phi, z), (&p.gamma1, g), (&p.gamma2, g_dot)]);
         for ((yi, zi), ys) in y.iter_mut().zip(next.iter()).zip(&lin.y) {
             *yi = ys + zi;
         }
@@ -645,8 +643,7 @@ impl LinearizedStepper {
         dw.iter_mut()
             .zip(w.iter().zip(&lin.w))
             .for_each(|(di, (a, b))| *di = a - b);
-        dense::add_matrix_vector(out, &lin.o_y, dy);
-        dense::add_matrix_vector(out, &lin.o_w, dw);
+        dense::add_matrix_vectors(out, &[(&lin.o_y, dy), (&lin.o_w, dw)]);
         Ok(())
     }
 
