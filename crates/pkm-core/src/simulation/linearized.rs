@@ -452,8 +452,7 @@ impl LinearizedStepper {
             .iter()
             .position(|p| (p.h - h).abs() <= STEP_MATCH * h)
         {
-            let p = self.propagators.remove(i);
-            self.propagators.insert(0, p);
+            self.propagators[..=i].rotate_right(1);
             return Ok(&self.propagators[0]);
         }
         let lin = self

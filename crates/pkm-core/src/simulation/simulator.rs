@@ -453,6 +453,13 @@ impl Simulator {
     /// Sets the first derivatives of the commanded motion for the next step (velocity
     /// feed-forward).
     pub fn set_command_derivatives(&mut self, derivative: Command) -> Result<()> {
+        // The derivatives it holds already, and no tracking to start: nothing to do.
+        if derivative == self.command.derivative
+            && self.command.t_ref == self.state.t
+            && (self.tracking || self.command.is_zero())
+        {
+            return Ok(());
+        }
         derivative.validate()?;
         let signal = CommandSignal {
             derivative,
