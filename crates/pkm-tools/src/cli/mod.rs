@@ -136,7 +136,8 @@ commands:
       columns time, tool.dr[1], tool.dr[2], tool.dr[3] (e.g. written from fmpy).
   bench-fmu [--stop S] [--repeat N] [--method radau|linearized|auto|all]
       cost of fmi2DoStep through the C API at h = 1e-5 and 1e-4 (the paper's impulse,
-      0 to S = 0.02 s, best of N = 3), for one solver method or all (default).
+      0 to S = 0.02 s, best of N = 3), for one solver method or all (default); also
+      without the first step (where the propagator or Jacobian is set up): the steady cost.
   help
       this text.
 
