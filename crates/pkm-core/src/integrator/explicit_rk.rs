@@ -10,10 +10,8 @@
 // The method coefficients are quoted with the digits of their published sources.
 #![allow(clippy::excessive_precision)]
 
-use super::{
-    OdeSystem, RadauOptions, StepFailure, StepGuard, StepStats, check_integrate_args, eval_rhs,
-    nan_max, nan_min, start_failure,
-};
+use super::step_loop::{self, Attempted, Stepper};
+use super::{OdeSystem, RadauOptions, StepFailure, StepStats, eval_rhs, nan_max, nan_min};
 use crate::error::{Error, Result};
 
 /// Number of stages.
@@ -199,82 +197,7 @@ impl Dop853 {
         y: &mut [f64],
         t_end: f64,
     ) -> Result<StepStats> {
-        check_integrate_args(self.n, sys.dim(), *t, y, t_end)?;
-        let mut call = StepStats::default();
-        let result = self.run(sys, t, y, t_end, &mut call);
-        self.stats.add(&call);
-        result.map(|()| call)
-    }
-
-    fn run(
-        &mut self,
-        sys: &mut impl OdeSystem,
-        t: &mut f64,
-        y: &mut [f64],
-        t_end: f64,
-        call: &mut StepStats,
-    ) -> Result<()> {
-        if t_end == *t {
-            return Ok(());
-        }
-        let n = self.n;
-        let mut guard = StepGuard::new(&self.opts, *t);
-        eval_rhs(sys, *t, y, &mut self.k[..n], call).map_err(|f| start_failure(*t, f))?;
-        if self.h <= 0.0 {
-            self.h = match self.opts.initial_step {
-                Some(h) => h,
-                None => self.initial_step(sys, *t, y, call),
-            };
-        }
-        let hmax = self.opts.max_step;
-        loop {
-            let h_try = guard
-                .h_try(call.steps, *t, t_end, self.h, hmax)
-                .map_err(|s| s.report(|| self.reset()))?;
-            let remaining = t_end - *t;
-            let last = remaining <= 1.01 * h_try && remaining <= hmax;
-            let h = if last { remaining } else { h_try };
-            call.steps += 1;
-            let err = match self.try_step(sys, *t, y, h, last, call) {
-                Ok(err) => err,
-                Err(f) => {
-                    guard
-                        .failed(call, *t, h, f)
-                        .map_err(|s| s.report(|| self.reset()))?;
-                    self.h = 0.5 * h;
-                    self.reject = true;
-                    continue;
-                }
-            };
-            let fac11 = err.powf(0.125);
-            if err > 1.0 {
-                self.h = h / FAC_MIN.recip().min(fac11 / SAFE);
-                self.reject = true;
-                call.rejected += 1;
-                continue;
-            }
-            y.copy_from_slice(&self.y_new);
-            if !last {
-                self.k[..n].copy_from_slice(&self.k_next);
-            }
-            *t = if last { t_end } else { *t + h };
-            call.accepted += 1;
-            guard.accepted();
-            let quot = (fac11 / SAFE).clamp(FAC_MAX.recip(), FAC_MIN.recip());
-            let mut hnew = nan_min(h / quot, hmax);
-            if last && h < h_try {
-                // Shortened to hit t_end: keep the earlier step size if the error allows.
-                hnew = nan_max(hnew, nan_min(h * SAFE / fac11, h_try));
-            }
-            if self.reject {
-                hnew = nan_min(hnew, h_try);
-            }
-            self.reject = false;
-            self.h = hnew;
-            if last {
-                return Ok(());
-            }
-        }
+        step_loop::integrate(self, sys, t, y, t_end)
     }
 
     /// One attempted step: the stages, the error estimate, and (if the step will be
@@ -394,6 +317,96 @@ impl Dop853 {
             (0.01 / der12).powf(1.0 / 8.0)
         };
         (100.0 * h0).min(h1).min(self.opts.max_step)
+    }
+}
+
+/// DOP853's part of the step loop: the error test and step-size control of `DP86CO`.
+impl Stepper for Dop853 {
+    fn dim(&self) -> usize {
+        self.n
+    }
+
+    fn options(&self) -> &RadauOptions {
+        &self.opts
+    }
+
+    fn stats_mut(&mut self) -> &mut StepStats {
+        &mut self.stats
+    }
+
+    fn forget(&mut self) {
+        self.reset();
+    }
+
+    fn begin(
+        &mut self,
+        sys: &mut impl OdeSystem,
+        t: f64,
+        y: &[f64],
+        call: &mut StepStats,
+    ) -> std::result::Result<(), StepFailure> {
+        eval_rhs(sys, t, y, &mut self.k[..self.n], call)?;
+        if self.h <= 0.0 {
+            self.h = match self.opts.initial_step {
+                Some(h) => h,
+                None => self.initial_step(sys, t, y, call),
+            };
+        }
+        Ok(())
+    }
+
+    fn step_size(&self) -> f64 {
+        self.h
+    }
+
+    /// The rest in one step when it is within 1.01 of the proposal (and max_step).
+    fn split(&self, remaining: f64, h_try: f64) -> (f64, bool) {
+        let last = remaining <= 1.01 * h_try && remaining <= self.opts.max_step;
+        (if last { remaining } else { h_try }, last)
+    }
+
+    fn attempt_step(
+        &mut self,
+        sys: &mut impl OdeSystem,
+        t: f64,
+        y: &mut [f64],
+        h: f64,
+        h_try: f64,
+        last: bool,
+        call: &mut StepStats,
+    ) -> Result<Attempted> {
+        let err = match self.try_step(sys, t, y, h, last, call) {
+            Ok(err) => err,
+            Err(f) => return Ok(Attempted::Failed(f)),
+        };
+        let fac11 = err.powf(0.125);
+        if err > 1.0 {
+            self.h = h / FAC_MIN.recip().min(fac11 / SAFE);
+            self.reject = true;
+            return Ok(Attempted::Rejected);
+        }
+        y.copy_from_slice(&self.y_new);
+        if !last {
+            let n = self.n;
+            self.k[..n].copy_from_slice(&self.k_next);
+        }
+        let quot = (fac11 / SAFE).clamp(FAC_MAX.recip(), FAC_MIN.recip());
+        let mut hnew = nan_min(h / quot, self.opts.max_step);
+        if last && h < h_try {
+            // Shortened to hit t_end: keep the earlier step size if the error allows.
+            hnew = nan_max(hnew, nan_min(h * SAFE / fac11, h_try));
+        }
+        if self.reject {
+            hnew = nan_min(hnew, h_try);
+        }
+        self.reject = false;
+        self.h = hnew;
+        Ok(Attempted::Accepted)
+    }
+
+    fn after_failure(&mut self, h: f64) {
+        self.h = 0.5 * h;
+        self.reject = true;
     }
 }
 

@@ -41,10 +41,8 @@
 #![allow(clippy::excessive_precision)]
 
 use super::iteration_matrix::{Form, IterationMatrices};
-use super::{
-    OdeSystem, RadauOptions, StepFailure, StepGuard, StepStats, UROUND, check_integrate_args,
-    eval_rhs, nan_max, nan_min, start_failure,
-};
+use super::step_loop::{self, Attempted, Stepper};
+use super::{OdeSystem, RadauOptions, StepFailure, StepStats, UROUND, eval_rhs, nan_max, nan_min};
 use crate::error::{Error, Result, require_field};
 use nalgebra::Complex;
 use serde::{Deserialize, Serialize};
@@ -303,96 +301,7 @@ impl Radau5 {
         y: &mut [f64],
         t_end: f64,
     ) -> Result<StepStats> {
-        check_integrate_args(self.n, sys.dim(), *t, y, t_end)?;
-        let mut call = StepStats::default();
-        let result = self.run(sys, t, y, t_end, &mut call);
-        self.stats.add(&call);
-        result.map(|()| call)
-    }
-
-    /// The step loop of [`Radau5::integrate`] (RADAU5's `RADCOR`).
-    fn run(
-        &mut self,
-        sys: &mut impl OdeSystem,
-        t: &mut f64,
-        y: &mut [f64],
-        t_end: f64,
-        call: &mut StepStats,
-    ) -> Result<()> {
-        if t_end == *t {
-            return Ok(());
-        }
-        let mut guard = StepGuard::new(&self.opts, *t);
-        eval_rhs(sys, *t, y, &mut self.f0, call).map_err(|f| start_failure(*t, f))?;
-        if self.h <= 0.0 {
-            self.h = self.opts.initial_step.unwrap_or(DEFAULT_INITIAL_STEP);
-        }
-        let hmax = self.opts.max_step;
-        loop {
-            let h_try = guard
-                .h_try(call.steps, *t, t_end, self.h, hmax)
-                .map_err(|s| s.report(|| self.reset()))?;
-            let (h, last) = equal_step(t_end - *t, h_try, hmax);
-            call.steps += 1;
-            let failure = match self.attempt(sys, *t, y, h, call)? {
-                Attempt::Converged { err, newt, theta } => {
-                    // Step-size proposal (RADAU5): fac·err^(-1/4), with the iteration count.
-                    let fac = SAFE.min(SAFE * (1 + 2 * NIT) as f64 / (newt + 2 * NIT) as f64);
-                    let mut quot_raw = err.powf(0.25) / fac;
-                    if err >= 1.0 {
-                        self.h = if self.first {
-                            0.1 * h
-                        } else {
-                            h / quot_raw.clamp(FACR, FACL)
-                        };
-                        // Newton converged: J is as good as after an accepted step.
-                        self.after_unsuccessful(theta <= self.opts.jac_recompute_theta);
-                        call.rejected += 1;
-                        continue;
-                    }
-                    match self.end_point_rhs(sys, *t, y, h, last, call) {
-                        Err(f) => Some(f),
-                        Ok(()) => {
-                            // Gustafsson's predictive controller.
-                            if self.h_acc > 0.0 {
-                                let facgus =
-                                    (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
-                                quot_raw = nan_max(quot_raw, facgus);
-                            }
-                            self.h_acc = h;
-                            self.err_acc = err.max(1e-2);
-                            self.accept(y, h, theta, last);
-                            *t = if last { t_end } else { *t + h };
-                            call.accepted += 1;
-                            self.h = self.next_step(h, h_try, err, quot_raw);
-                            None
-                        }
-                    }
-                }
-                Attempt::Shrink(factor) => {
-                    self.h = h * factor;
-                    self.after_unsuccessful(false);
-                    call.rejected += 1;
-                    continue;
-                }
-                Attempt::Failed(f) => Some(f),
-            };
-            match failure {
-                None => {
-                    guard.accepted();
-                    if last {
-                        return Ok(());
-                    }
-                }
-                Some(f) => {
-                    guard
-                        .failed(call, *t, h, f)
-                        .map_err(|s| s.report(|| self.reset()))?;
-                    self.h = 0.5 * h;
-                    self.after_unsuccessful(false);
-                }
-            }
-        }
+        step_loop::integrate(self, sys, t, y, t_end)
     }
 
     /// f(t + h, y + Z3), the next step's f(t, y), into `fnew`; an rhs failure there rejects
@@ -874,6 +783,103 @@ impl Radau5 {
             self.lu_h = m.lu_h;
         }
         Ok(())
+    }
+}
+
+/// RADAU5's part of the step loop (`RADCOR`): the simplified Newton iteration, the error
+/// test, the step-size control with Gustafsson's predictive controller, and the reuse of
+/// J and the LU factors.
+impl Stepper for Radau5 {
+    fn dim(&self) -> usize {
+        self.n
+    }
+
+    fn options(&self) -> &RadauOptions {
+        &self.opts
+    }
+
+    fn stats_mut(&mut self) -> &mut StepStats {
+        &mut self.stats
+    }
+
+    fn forget(&mut self) {
+        self.reset();
+    }
+
+    fn begin(
+        &mut self,
+        sys: &mut impl OdeSystem,
+        t: f64,
+        y: &[f64],
+        call: &mut StepStats,
+    ) -> std::result::Result<(), StepFailure> {
+        eval_rhs(sys, t, y, &mut self.f0, call)?;
+        if self.h <= 0.0 {
+            self.h = self.opts.initial_step.unwrap_or(DEFAULT_INITIAL_STEP);
+        }
+        Ok(())
+    }
+
+    fn step_size(&self) -> f64 {
+        self.h
+    }
+
+    /// Equal steps to t_end ([`equal_step`]).
+    fn split(&self, remaining: f64, h_try: f64) -> (f64, bool) {
+        equal_step(remaining, h_try, self.opts.max_step)
+    }
+
+    fn attempt_step(
+        &mut self,
+        sys: &mut impl OdeSystem,
+        t: f64,
+        y: &mut [f64],
+        h: f64,
+        h_try: f64,
+        last: bool,
+        call: &mut StepStats,
+    ) -> Result<Attempted> {
+        match self.attempt(sys, t, y, h, call)? {
+            Attempt::Converged { err, newt, theta } => {
+                // Step-size proposal (RADAU5): fac·err^(-1/4), with the iteration count.
+                let fac = SAFE.min(SAFE * (1 + 2 * NIT) as f64 / (newt + 2 * NIT) as f64);
+                let mut quot_raw = err.powf(0.25) / fac;
+                if err >= 1.0 {
+                    self.h = if self.first {
+                        0.1 * h
+                    } else {
+                        h / quot_raw.clamp(FACR, FACL)
+                    };
+                    // Newton converged: J is as good as after an accepted step.
+                    self.after_unsuccessful(theta <= self.opts.jac_recompute_theta);
+                    return Ok(Attempted::Rejected);
+                }
+                if let Err(f) = self.end_point_rhs(sys, t, y, h, last, call) {
+                    return Ok(Attempted::Failed(f));
+                }
+                // Gustafsson's predictive controller.
+                if self.h_acc > 0.0 {
+                    let facgus = (self.h_acc / h) * (err * err / self.err_acc).powf(0.25) / SAFE;
+                    quot_raw = nan_max(quot_raw, facgus);
+                }
+                self.h_acc = h;
+                self.err_acc = err.max(1e-2);
+                self.accept(y, h, theta, last);
+                self.h = self.next_step(h, h_try, err, quot_raw);
+                Ok(Attempted::Accepted)
+            }
+            Attempt::Shrink(factor) => {
+                self.h = h * factor;
+                self.after_unsuccessful(false);
+                Ok(Attempted::Rejected)
+            }
+            Attempt::Failed(f) => Ok(Attempted::Failed(f)),
+        }
+    }
+
+    fn after_failure(&mut self, h: f64) {
+        self.h = 0.5 * h;
+        self.after_unsuccessful(false);
     }
 }
 
