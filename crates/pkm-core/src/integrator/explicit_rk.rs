@@ -414,7 +414,7 @@ impl Stepper for Dop853 {
 mod tests {
     use super::*;
     use crate::integrator::Radau5;
-    use crate::integrator::test_problems::{LinearOscillator, VanDerPol};
+    use crate::integrator::test_problems::{LinearOscillator, ScalarOde, VanDerPol};
     use std::f64::consts::PI;
 
     fn max_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -492,27 +492,16 @@ mod tests {
 
     #[test]
     fn failures_are_reported_at_the_last_accepted_state() {
-        struct Singular;
-        impl OdeSystem for Singular {
-            fn dim(&self) -> usize {
-                1
+        let mut singular = ScalarOde(|t: f64, y: f64| {
+            if t >= 0.5 {
+                Err("singular pose".to_string())
+            } else {
+                Ok(-y)
             }
-            fn rhs(
-                &mut self,
-                t: f64,
-                y: &[f64],
-                dy: &mut [f64],
-            ) -> std::result::Result<(), String> {
-                if t >= 0.5 {
-                    return Err("singular pose".into());
-                }
-                dy[0] = -y[0];
-                Ok(())
-            }
-        }
+        });
         let mut d = Dop853::new(1, RadauOptions::with_tolerances(1e-8, 1e-8)).unwrap();
         let (mut t, mut y) = (0.0, [1.0]);
-        match d.integrate(&mut Singular, &mut t, &mut y, 1.0) {
+        match d.integrate(&mut singular, &mut t, &mut y, 1.0) {
             Err(Error::Integrator(m)) => assert!(m.contains("singular pose"), "{m}"),
             other => panic!("{other:?}"),
         }

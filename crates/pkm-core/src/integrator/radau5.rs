@@ -992,7 +992,7 @@ mod tests {
     use super::*;
     use crate::integrator::AbsTol;
     use crate::integrator::test_problems::{
-        LinearOscillator, Polynomial, Robertson, SecondOrder, StiffLinear, VanDerPol,
+        LinearOscillator, Polynomial, Robertson, ScalarOde, SecondOrder, StiffLinear, VanDerPol,
     };
     use std::f64::consts::PI;
 
@@ -1463,27 +1463,15 @@ mod tests {
     }
 
     /// y' = −y that cannot be evaluated for t ≥ `t_bad` (Err) or gives NaN there.
-    struct Failing {
+    fn failing(
         t_bad: f64,
         nan: bool,
-    }
-
-    impl OdeSystem for Failing {
-        fn dim(&self) -> usize {
-            1
-        }
-        fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> std::result::Result<(), String> {
-            if t >= self.t_bad {
-                if self.nan {
-                    dy[0] = f64::NAN;
-                } else {
-                    return Err(format!("kinematic singularity at t = {t}"));
-                }
-            } else {
-                dy[0] = -y[0];
-            }
-            Ok(())
-        }
+    ) -> ScalarOde<impl FnMut(f64, f64) -> std::result::Result<f64, String>> {
+        ScalarOde(move |t: f64, y: f64| match (t >= t_bad, nan) {
+            (false, _) => Ok(-y),
+            (true, true) => Ok(f64::NAN),
+            (true, false) => Err(format!("kinematic singularity at t = {t}")),
+        })
     }
 
     fn integrator_message(e: Error) -> String {
@@ -1497,10 +1485,7 @@ mod tests {
     fn rhs_error_everywhere_is_reported_with_its_message() {
         let mut r = radau(1, 1e-6, 1e-6);
         let (mut t, mut y) = (0.0, [1.0]);
-        let mut sys = Failing {
-            t_bad: -1.0,
-            nan: false,
-        };
+        let mut sys = failing(-1.0, false);
         let m = integrator_message(r.integrate(&mut sys, &mut t, &mut y, 1.0).unwrap_err());
         assert!(m.contains("kinematic singularity"), "{m}");
         assert_eq!((t, y), (0.0, [1.0]));
@@ -1511,7 +1496,7 @@ mod tests {
         for nan in [false, true] {
             let mut r = radau(1, 1e-8, 1e-8);
             let (mut t, mut y) = (0.0, [1.0]);
-            let mut sys = Failing { t_bad: 0.5, nan };
+            let mut sys = failing(0.5, nan);
             let m = integrator_message(r.integrate(&mut sys, &mut t, &mut y, 1.0).unwrap_err());
             let expected = if nan {
                 "non-finite"
@@ -1529,10 +1514,7 @@ mod tests {
         // NaN everywhere: the start point cannot be evaluated.
         let mut r = radau(1, 1e-6, 1e-6);
         let (mut t, mut y) = (0.0, [1.0]);
-        let mut sys = Failing {
-            t_bad: -1.0,
-            nan: true,
-        };
+        let mut sys = failing(-1.0, true);
         let m = integrator_message(r.integrate(&mut sys, &mut t, &mut y, 1.0).unwrap_err());
         assert!(m.contains("non-finite"), "{m}");
     }
@@ -1749,27 +1731,16 @@ mod tests {
 
     #[test]
     fn newton_divergence_is_reported() {
-        /// y' = −y plus ±1e3 alternating from call to call: no iteration can converge.
-        struct Inconsistent(u64);
-        impl OdeSystem for Inconsistent {
-            fn dim(&self) -> usize {
-                1
-            }
-            fn rhs(
-                &mut self,
-                _t: f64,
-                y: &[f64],
-                dy: &mut [f64],
-            ) -> std::result::Result<(), String> {
-                self.0 += 1;
-                dy[0] = -y[0] + if self.0.is_multiple_of(2) { 1e3 } else { -1e3 };
-                Ok(())
-            }
-        }
+        // y' = −y plus ±1e3 alternating from call to call: no iteration can converge.
+        let mut calls = 0u64;
+        let mut inconsistent = ScalarOde(move |_, y: f64| {
+            calls += 1;
+            Ok(-y + if calls.is_multiple_of(2) { 1e3 } else { -1e3 })
+        });
         let mut r = radau(1, 1e-6, 1e-6);
         let (mut t, mut y) = (1.0, [1.0]);
         let m = integrator_message(
-            r.integrate(&mut Inconsistent(0), &mut t, &mut y, 2.0)
+            r.integrate(&mut inconsistent, &mut t, &mut y, 2.0)
                 .unwrap_err(),
         );
         assert!(m.contains("Newton iteration diverges repeatedly"), "{m}");

@@ -263,3 +263,17 @@ impl<S: OdeSystem> OdeSystem for SecondOrder<S> {
         true
     }
 }
+
+/// One equation y' = f(t, y) with f a closure (an Err: f cannot be evaluated there), for
+/// the integrators' failure tests.
+pub struct ScalarOde<F>(pub F);
+
+impl<F: FnMut(f64, f64) -> Result<f64, String>> OdeSystem for ScalarOde<F> {
+    fn dim(&self) -> usize {
+        1
+    }
+    fn rhs(&mut self, t: f64, y: &[f64], dy: &mut [f64]) -> Result<(), String> {
+        dy[0] = (self.0)(t, y[0])?;
+        Ok(())
+    }
+}
