@@ -12,37 +12,22 @@ pub struct Lu9 {
 }
 
 impl Lu9 {
-    /// Factors `m`. Zero pivots are kept (see [`Lu9::pivot_ratio`]).
+    /// Factors `m`. Zero pivots are kept (see [`Lu9::pivot_ratio`]). Each elimination
+    /// step is a function of its constant index (the loops unroll); the operations and
+    /// their order are those of the plain row-by-row elimination.
     pub fn new(m: &Mat9) -> Self {
-        let mut a = [[0.0; 9]; 9];
-        for (r, row) in a.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = m[(r, c)];
-            }
-        }
+        let s = m.as_slice();
+        let mut a: [[f64; 9]; 9] = std::array::from_fn(|r| std::array::from_fn(|c| s[r + 9 * c]));
         let mut perm = [0, 1, 2, 3, 4, 5, 6, 7, 8];
-        for k in 0..9 {
-            let mut p = k;
-            for r in k + 1..9 {
-                if a[r][k].abs() > a[p][k].abs() {
-                    p = r;
-                }
-            }
-            a.swap(k, p);
-            perm.swap(k, p);
-            let pivot = a[k][k];
-            if pivot != 0.0 {
-                let (top, bottom) = a.split_at_mut(k + 1);
-                let rk = &top[k];
-                for row in bottom.iter_mut() {
-                    let f = row[k] / pivot;
-                    row[k] = f;
-                    for c in k + 1..9 {
-                        row[c] -= f * rk[c];
-                    }
-                }
-            }
-        }
+        eliminate::<0>(&mut a, &mut perm);
+        eliminate::<1>(&mut a, &mut perm);
+        eliminate::<2>(&mut a, &mut perm);
+        eliminate::<3>(&mut a, &mut perm);
+        eliminate::<4>(&mut a, &mut perm);
+        eliminate::<5>(&mut a, &mut perm);
+        eliminate::<6>(&mut a, &mut perm);
+        eliminate::<7>(&mut a, &mut perm);
+        eliminate::<8>(&mut a, &mut perm);
         Lu9 { lu: a, perm }
     }
 
@@ -58,28 +43,26 @@ impl Lu9 {
     }
 
     fn solve_in_place(&self, b: &mut [f64; 9]) {
-        let mut x = [0.0; 9];
-        for (i, xi) in x.iter_mut().enumerate() {
-            *xi = b[self.perm[i]];
-        }
-        for i in 0..9 {
-            let row = &self.lu[i];
-            x[i] -= row[..i]
-                .iter()
-                .zip(&x[..i])
-                .map(|(l, v)| l * v)
-                .sum::<f64>();
-        }
-        for i in (0..9).rev() {
-            let row = &self.lu[i];
-            let s = x[i]
-                - row[i + 1..]
-                    .iter()
-                    .zip(&x[i + 1..])
-                    .map(|(l, v)| l * v)
-                    .sum::<f64>();
-            x[i] = s / row[i];
-        }
+        let mut x: [f64; 9] = std::array::from_fn(|i| b[self.perm[i]]);
+        let lu = &self.lu;
+        forward::<0>(lu, &mut x);
+        forward::<1>(lu, &mut x);
+        forward::<2>(lu, &mut x);
+        forward::<3>(lu, &mut x);
+        forward::<4>(lu, &mut x);
+        forward::<5>(lu, &mut x);
+        forward::<6>(lu, &mut x);
+        forward::<7>(lu, &mut x);
+        forward::<8>(lu, &mut x);
+        backward::<8>(lu, &mut x);
+        backward::<7>(lu, &mut x);
+        backward::<6>(lu, &mut x);
+        backward::<5>(lu, &mut x);
+        backward::<4>(lu, &mut x);
+        backward::<3>(lu, &mut x);
+        backward::<2>(lu, &mut x);
+        backward::<1>(lu, &mut x);
+        backward::<0>(lu, &mut x);
         *b = x;
     }
 
@@ -124,6 +107,54 @@ impl Lu9 {
         }
         true
     }
+}
+
+/// Elimination step K of [`Lu9::new`]: the pivot row, then the rows below.
+#[inline(always)]
+fn eliminate<const K: usize>(a: &mut [[f64; 9]; 9], perm: &mut [usize; 9]) {
+    let mut p = K;
+    for r in K + 1..9 {
+        if a[r][K].abs() > a[p][K].abs() {
+            p = r;
+        }
+    }
+    a.swap(K, p);
+    perm.swap(K, p);
+    let pivot = a[K][K];
+    if pivot != 0.0 {
+        let rk = a[K];
+        for row in a[K + 1..].iter_mut() {
+            let f = row[K] / pivot;
+            row[K] = f;
+            for c in K + 1..9 {
+                row[c] -= f * rk[c];
+            }
+        }
+    }
+}
+
+/// Row I of the forward substitution L y = P b (unit L).
+#[inline(always)]
+fn forward<const I: usize>(lu: &[[f64; 9]; 9], x: &mut [f64; 9]) {
+    let s = lu[I][..I]
+        .iter()
+        .zip(&x[..I])
+        .map(|(l, v)| l * v)
+        .sum::<f64>();
+    x[I] -= s;
+}
+
+/// Row I of the backward substitution U x = y.
+#[inline(always)]
+fn backward<const I: usize>(lu: &[[f64; 9]; 9], x: &mut [f64; 9]) {
+    let row = &lu[I];
+    let s = x[I]
+        - row[I + 1..]
+            .iter()
+            .zip(&x[I + 1..])
+            .map(|(l, v)| l * v)
+            .sum::<f64>();
+    x[I] = s / row[I];
 }
 
 #[cfg(test)]
