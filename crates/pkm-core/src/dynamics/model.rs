@@ -16,7 +16,9 @@ use crate::link::rayleigh_ritz::{SingleLinkMatrices, TipLoad};
 use crate::link::shape::{ShapeFunction, TipRatios};
 use crate::link::shape_set::ShapeSet;
 use crate::mechanism::anchors::PoseAnchors;
-use crate::mechanism::chain::{B_ONE, B_SHAPE, B_X, ChainFrame, ChainLayout, S_MODAL, S_PHI};
+use crate::mechanism::chain::{
+    B_ONE, B_SHAPE, B_X, ChainFrame, ChainLayout, S_D, S_MODAL, S_PHI, S_THETA,
+};
 use crate::mechanism::kinematics::{Mat9xN, Vec9};
 use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
@@ -105,8 +107,8 @@ pub struct MachineModel {
     pub shapes: LinkShapes,
     /// Gram matrix ∫ f_a f_b dx of the basis {1, x, φ, ψ}, times ρA.
     gram: DMatrix<f64>,
-    /// Per local coordinate k, the basis indices a with E_ak ≠ 0 in general.
-    pattern: Vec<Vec<usize>>,
+    /// Global index of each local coordinate of chain i (`chain_indices`).
+    globals: [[usize; S_MAX]; CHAINS],
     /// ∫ f_a dx times ρA g.
     weight: DVector<f64>,
     /// Link stiffness K_l (modal × modal, block-diagonal in/out).
@@ -128,10 +130,10 @@ pub struct Workspace {
     force: DVector<f64>,
     /// Cholesky factor of `mass` (valid with `chol_ready`).
     chol: DMatrix<f64>,
-    /// Per chain: E (velocity basis), W = Gram·E (nb × ns each) and M_l (ns × ns).
-    e: Vec<Vector3<f64>>,
-    w: Vec<Vector3<f64>>,
+    /// Per chain: M_l (ns × ns, column-major) and the frame coefficients of E's θ and φ
+    /// columns.
     ml: Vec<f64>,
+    columns: [ColumnCoefficients; CHAINS],
     /// Platform inertia in {O}, R I_pf Rᵀ.
     iw: Matrix3<f64>,
     /// The chain frames at the configuration (`Mechanism::frames`).
@@ -139,7 +141,6 @@ pub struct Workspace {
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
     hl: DVector<f64>,
-    x: Mat9xN,
     z: Mat9xN,
     wz: crate::mechanism::kinematics::Mat9,
     f9: Vec9,
@@ -213,7 +214,6 @@ impl MachineModel {
         let tip = |s: &[ShapeFunction]| s.iter().map(|f| f.value(link.length)).collect::<Vec<_>>();
         let geometry = params.effective_geometry();
         let mechanism = Mechanism::new(geometry, &tip(&in_plane), &tip(&out_of_plane));
-        let mechanism_layout = mechanism.layout;
         let rigid = Mechanism::rigid(geometry);
         let mut all = in_plane.clone();
         all.extend(out_of_plane.iter().cloned());
@@ -246,7 +246,7 @@ impl MachineModel {
                 single_out,
             },
             gram: gram * rho_a,
-            pattern: velocity_pattern(mechanism_layout),
+            globals: [[0; S_MAX]; CHAINS],
             weight: ints * (rho_a * params.gravity),
             link_stiffness,
             link_damping,
@@ -254,6 +254,7 @@ impl MachineModel {
             tau_g: [0.0; ACTUATED],
             params,
         };
+        model.globals = std::array::from_fn(|i| model.chain_indices(i));
         model.tau_g = super::statics::servo_gravity_force(&model)?;
         Ok(model)
     }
@@ -277,15 +278,13 @@ impl MachineModel {
             g: Mat9xN::zeros(n),
             mass: DMatrix::zeros(n, n),
             force: DVector::zeros(n),
-            e: vec![Vector3::zeros(); CHAINS * nb * ns],
-            w: vec![Vector3::zeros(); CHAINS * nb * ns],
             ml: vec![0.0; CHAINS * ns * ns],
+            columns: [ColumnCoefficients::default(); CHAINS],
             iw: Matrix3::zeros(),
             frames: [ChainFrame::new(0.0, 0.0); CHAINS],
             alpha: vec![Vector3::zeros(); nb],
             rates: vec![0.0; ns],
             hl: DVector::zeros(ns),
-            x: Mat9xN::zeros(n),
             z: Mat9xN::zeros(n),
             wz: crate::mechanism::kinematics::Mat9::zeros(),
             f9: Vec9::zeros(),
@@ -420,53 +419,17 @@ impl MachineModel {
         mech.velocity_map_with(lu, q, &ws.frames, &mut ws.g)?;
         let n = self.dofs();
         let layout = self.layout();
-        let (nb, ns) = (layout.basis(), layout.coords());
-        ws.mass.as_mut_slice().fill(0.0);
-        ws.x.as_mut_slice().fill(0.0);
+        let ns = layout.coords();
         ws.wz.as_mut_slice().fill(0.0);
 
-        // Links: M_l = Σ_ab G_ab E_aᵀ E_b over the non-zero basis entries. Flat slices
-        // throughout (gram column-major nb×nb, M_l column-major ns×ns, E and W row-major
-        // by basis function, one block per chain).
-        let gram = self.gram.as_slice();
-        let (nbs, nss) = (nb * ns, ns * ns);
+        // Links: M_l in closed form (`link_block`).
+        let nss = ns * ns;
         for i in 0..CHAINS {
-            let e = &mut ws.e[i * nbs..(i + 1) * nbs];
-            mech.chain_in(q, dep, &ws.frames, i).velocity_basis(e);
-            let w = &mut ws.w[i * nbs..(i + 1) * nbs];
-            // W_bk = Σ_a G_ab E_ak.
-            w.fill(Vector3::zeros());
-            for (k, pattern) in self.pattern.iter().enumerate() {
-                for &a in pattern {
-                    let eak = e[a * ns + k];
-                    for (b, wb) in w.chunks_exact_mut(ns).enumerate() {
-                        wb[k] += gram[a + nb * b] * eak;
-                    }
-                }
-            }
-            // M_l[j][k] = Σ_b E_bj · W_bk.
+            let cfg = mech.chain_config(q, i, dep.phi[i]);
+            let f = &ws.frames[i];
+            ws.columns[i] = self.column_coefficients(f, cfg.q_in, cfg.q_out);
             let ml = &mut ws.ml[i * nss..(i + 1) * nss];
-            for (j, pattern) in self.pattern.iter().enumerate() {
-                for k in j..ns {
-                    let mut acc = 0.0;
-                    for &b in pattern {
-                        acc += e[b * ns + j].dot(&w[b * ns + k]);
-                    }
-                    ml[j + ns * k] = acc;
-                    ml[k + ns * j] = acc;
-                }
-            }
-            // Direct part Sᵀ M_l S; the φ parts go through G below.
-            let global = self.chain_indices(i);
-            let mass = ws.mass.as_mut_slice();
-            let x = ws.x.as_mut_slice();
-            for j in (0..ns).filter(|&j| j != S_PHI) {
-                let gj = global[j];
-                for k in (0..ns).filter(|&k| k != S_PHI) {
-                    mass[gj + n * global[k]] += ml[j + ns * k];
-                }
-                x[i + 9 * gj] = ml[j + ns * S_PHI];
-            }
+            self.link_block(f, &ws.columns[i], ml);
             ws.wz[(i, i)] = ml[S_PHI + ns * S_PHI];
         }
 
@@ -480,23 +443,31 @@ impl MachineModel {
                 ws.wz[(6 + k, 6 + l)] = ws.iw[(k, l)];
             }
         }
-        // With X (rows: the link φ couplings) and W = diag(M_l,φφ, m_pf I, I_w):
-        // M_s += Xᵀ G + Gᵀ X + Gᵀ W G = Gᵀ Z + Zᵀ G, Z = ½ W G + X.
+        // With X (rows: the link φ couplings M_l[j][φ] at chain i's coordinates) and
+        // W = diag(M_l,φφ, m_pf I, I_w): M_s = Sᵀ M_l S + Xᵀ G + Gᵀ X + Gᵀ W G
+        // = Sᵀ M_l S + Gᵀ Z + Zᵀ G, Z = ½ W G + X.
         {
             let gs = ws.g.as_slice();
             let zs = ws.z.as_mut_slice();
-            let xs = ws.x.as_slice();
             // W is block diagonal: the three link scalars, m_pf I and I_w.
             let w = &ws.wz;
             for c in 0..n {
                 let gc = &gs[9 * c..9 * c + 9];
                 let zc = &mut zs[9 * c..9 * c + 9];
                 for k in 0..6 {
-                    zc[k] = 0.5 * w[(k, k)] * gc[k] + xs[9 * c + k];
+                    zc[k] = 0.5 * w[(k, k)] * gc[k];
                 }
                 for k in 6..9 {
                     let v = w[(k, 6)] * gc[6] + w[(k, 7)] * gc[7] + w[(k, 8)] * gc[8];
-                    zc[k] = 0.5 * v + xs[9 * c + k];
+                    zc[k] = 0.5 * v;
+                }
+            }
+            for (i, global) in self.globals.iter().enumerate() {
+                let ml_phi = &ws.ml[i * nss + ns * S_PHI..i * nss + ns * (S_PHI + 1)];
+                for (j, (gj, x)) in global[..ns].iter().zip(ml_phi).enumerate() {
+                    if j != S_PHI {
+                        zs[i + 9 * gj] += x;
+                    }
                 }
             }
             let zs = ws.z.as_slice();
@@ -509,9 +480,21 @@ impl MachineModel {
                     for k in 0..9 {
                         v += gr[k] * zc[k] + zr[k] * gc[k];
                     }
-                    m[r + n * c] += v;
-                    if r != c {
-                        m[c + n * r] += v;
+                    m[r + n * c] = v;
+                    m[c + n * r] = v;
+                }
+            }
+            // Direct part Sᵀ M_l S (the φ row and column went through G).
+            for (i, global) in self.globals.iter().enumerate() {
+                let ml = &ws.ml[i * nss..(i + 1) * nss];
+                for (k, (gk, mk)) in global[..ns].iter().zip(ml.chunks_exact(ns)).enumerate() {
+                    if k == S_PHI {
+                        continue;
+                    }
+                    for (j, (gj, v)) in global[..ns].iter().zip(mk).enumerate() {
+                        if j != S_PHI {
+                            m[gj + n * gk] += v;
+                        }
                     }
                 }
             }
@@ -542,6 +525,121 @@ impl MachineModel {
         global
     }
 
+    /// The frame coefficients of chain i's θ and φ columns of E (`ChainKinematics::
+    /// velocity_basis`): ∂r/∂θ = Σ_a f_a (ct_a e_t + cr_a e_r), ∂r/∂φ = x n_in + Σ_a f_a cu_a u.
+    fn column_coefficients(
+        &self,
+        f: &ChainFrame,
+        q_in: &[f64],
+        q_out: &[f64],
+    ) -> ColumnCoefficients {
+        let mut c = ColumnCoefficients::default();
+        c.ct[B_ONE] = self.params.geometry.base_radius;
+        c.ct[B_X] = -f.cphi;
+        for (m, qm) in q_in.iter().enumerate() {
+            c.ct[B_SHAPE + m] = qm * f.sphi;
+            c.cu[B_SHAPE + m] = -qm;
+        }
+        for (m, qm) in q_out.iter().enumerate() {
+            c.cr[B_SHAPE + q_in.len() + m] = -qm;
+        }
+        c
+    }
+
+    /// The link block M_l = Σ_ab G_ab E_aᵀ E_b (MODEL.md Sec. 5) in closed form from the
+    /// frame dot products (e_t ⊥ e_r, e_z, u, n_in; u ⊥ n_in; e_z·u = −sin φ,
+    /// e_z·n_in = −cos φ, e_r·u = −cos φ, e_r·n_in = sin φ): with g = G c for the column
+    /// coefficients c of `column_coefficients`, M_θθ = ct·G ct + cr·G cr,
+    /// M_θφ = sin φ (G cr)_x − cos φ cu·G cr, M_dφ = −cos φ G_1x − sin φ (G cu)_1,
+    /// M_φφ = G_xx + cu·G cu; the rest are Gram entries or vanish. Column-major ns × ns.
+    fn link_block(&self, f: &ChainFrame, c: &ColumnCoefficients, ml: &mut [f64]) {
+        let layout = self.layout();
+        let (nb, ns, p_in) = (layout.basis(), layout.coords(), layout.p_in);
+        let gram = self.gram.as_slice();
+        let g = |a: usize, b: usize| gram[a + nb * b];
+        let (mut gct, mut gcr, mut gcu) = ([0.0; B_MAX], [0.0; B_MAX], [0.0; B_MAX]);
+        for b in 0..nb {
+            let col = &gram[nb * b..nb * (b + 1)];
+            gct[b] = dot_plain(&c.ct[..nb], col);
+            gcr[b] = dot_plain(&c.cr[..nb], col);
+            gcu[b] = dot_plain(&c.cu[..nb], col);
+        }
+        let (cphi, sphi) = (f.cphi, f.sphi);
+        let mut put = |j: usize, k: usize, v: f64| {
+            ml[j + ns * k] = v;
+            ml[k + ns * j] = v;
+        };
+        put(
+            S_THETA,
+            S_THETA,
+            dot_plain(&c.ct[..nb], &gct[..nb]) + dot_plain(&c.cr[..nb], &gcr[..nb]),
+        );
+        put(S_THETA, S_D, 0.0);
+        put(
+            S_THETA,
+            S_PHI,
+            sphi * gcr[B_X] - cphi * dot_plain(&c.cu[..nb], &gcr[..nb]),
+        );
+        put(S_D, S_D, g(B_ONE, B_ONE));
+        put(S_D, S_PHI, -cphi * g(B_ONE, B_X) - sphi * gcu[B_ONE]);
+        put(
+            S_PHI,
+            S_PHI,
+            g(B_X, B_X) + dot_plain(&c.cu[..nb], &gcu[..nb]),
+        );
+        let modal = layout.modal();
+        for m in 0..modal {
+            let (j, a) = (S_MODAL + m, B_SHAPE + m);
+            let inp = m < p_in;
+            put(S_THETA, j, if inp { sphi * gcr[a] } else { gct[a] });
+            put(S_D, j, if inp { -cphi * g(B_ONE, a) } else { 0.0 });
+            put(S_PHI, j, if inp { g(B_X, a) } else { 0.0 });
+            for l in 0..modal {
+                let same = (l < p_in) == inp;
+                put(j, S_MODAL + l, if same { g(a, B_SHAPE + l) } else { 0.0 });
+            }
+        }
+    }
+
+    /// The link's generalized inertia and gravity forces on its local coordinates,
+    /// −Σ_a E_aj · β_a with β_a = Σ_b G_ab α_b + w_a e_z (w: the weights ∫ f_a ρA g dx),
+    /// over the frame coefficients of E (`column_coefficients`).
+    fn link_force(
+        &self,
+        f: &ChainFrame,
+        c: &ColumnCoefficients,
+        alpha: &[Vector3<f64>],
+        hl: &mut [f64],
+    ) {
+        let layout = self.layout();
+        let (nb, p_in) = (layout.basis(), layout.p_in);
+        let gram = self.gram.as_slice();
+        let weight = self.weight.as_slice();
+        let (mut bt, mut br, mut bu) = ([0.0; B_MAX], [0.0; B_MAX], [0.0; B_MAX]);
+        let mut bn = [0.0; B_MAX];
+        let mut bz0 = 0.0;
+        for a in 0..nb {
+            let mut beta = Vector3::new(0.0, 0.0, weight[a]);
+            for (b, ab) in alpha.iter().enumerate() {
+                beta += gram[a + nb * b] * ab;
+            }
+            bt[a] = beta.dot(&f.et);
+            br[a] = beta.dot(&f.er);
+            bu[a] = beta.dot(&f.u);
+            bn[a] = beta.dot(&f.n_in);
+            if a == B_ONE {
+                bz0 = beta.z;
+            }
+        }
+        hl[S_THETA] = -(dot_plain(&c.ct[..nb], &bt[..nb]) + dot_plain(&c.cr[..nb], &br[..nb]));
+        hl[S_D] = -bz0;
+        hl[S_PHI] = -(bn[B_X] + dot_plain(&c.cu[..nb], &bu[..nb]));
+        for m in 0..layout.modal() {
+            let a = B_SHAPE + m;
+            hl[S_MODAL + m] = -if m < p_in { bn[a] } else { bt[a] };
+        }
+    }
+
     /// The force part Q − h of eq. (18) at (q, u), over the configuration part in `ws`.
     #[allow(clippy::too_many_arguments)]
     fn assemble_force(
@@ -569,38 +667,27 @@ impl MachineModel {
             .ok_or_else(|| Error::Kinematics("singular constraint Jacobian".into()))?;
         let layout = self.layout();
         let (nb, ns) = (layout.basis(), layout.coords());
-        let (nbs, nss) = (nb * ns, ns * ns);
+        let nss = ns * ns;
         let g = self.params.gravity;
         ws.force.as_mut_slice().fill(0.0);
 
-        // Links: f_l[j] = −Σ_b W_bj · α_b − gravity_j − M_l[j][φ] γ_i.
+        // Links: f_l[j] = −Σ_ab G_ab E_aj · α_b − gravity_j − M_l[j][φ] γ_i (`link_force`).
         for i in 0..CHAINS {
             mech.local_rates(u, i, v_dep[i], &mut ws.rates);
             mech.chain_in(q, dep, &ws.frames, i)
                 .acceleration_basis(&ws.rates, &mut ws.alpha);
-            let e = &ws.e[i * nbs..(i + 1) * nbs];
-            let w = &ws.w[i * nbs..(i + 1) * nbs];
             let ml = &ws.ml[i * nss..(i + 1) * nss];
             let hl = ws.hl.as_mut_slice();
-            for (j, pattern) in self.pattern.iter().enumerate() {
-                let mut h = 0.0;
-                for (wb, ab) in w.chunks_exact(ns).zip(&ws.alpha[..nb]) {
-                    h += wb[j].dot(ab);
-                }
-                let mut grav = 0.0;
-                for &b in pattern {
-                    grav += self.weight[b] * e[b * ns + j].z;
-                }
-                hl[j] = -grav - h;
-            }
+            self.link_force(&ws.frames[i], &ws.columns[i], &ws.alpha[..nb], hl);
             for (j, h) in hl.iter_mut().enumerate() {
                 *h -= ml[j + ns * S_PHI] * gamma[i];
             }
             // Direct part Sᵀ f_l; the φ part goes through G below.
-            let global = self.chain_indices(i);
             let force = ws.force.as_mut_slice();
-            for j in (0..ns).filter(|&j| j != S_PHI) {
-                force[global[j]] += hl[j];
+            for (j, (gj, h)) in self.globals[i][..ns].iter().zip(hl.iter()).enumerate() {
+                if j != S_PHI {
+                    force[*gj] += h;
+                }
             }
             ws.f9[i] = hl[S_PHI];
         }
@@ -819,8 +906,28 @@ impl MachineModel {
 /// Largest number of local coordinates of a chain, n_s = 3 + 2·MAX_MODES.
 const S_MAX: usize = S_MODAL + 2 * crate::link::shape_set::MAX_MODES;
 
+/// Largest number of basis functions of a chain, n_b = 2 + 2·MAX_MODES.
+const B_MAX: usize = B_SHAPE + 2 * crate::link::shape_set::MAX_MODES;
+
+/// The frame coefficients of a chain's θ and φ columns of E (`column_coefficients`).
+#[derive(Debug, Clone, Copy, Default)]
+struct ColumnCoefficients {
+    /// θ column on e_t.
+    ct: [f64; B_MAX],
+    /// θ column on e_r.
+    cr: [f64; B_MAX],
+    /// φ column on u (besides x n_in).
+    cu: [f64; B_MAX],
+}
+
+/// Σ x_i y_i in order.
+fn dot_plain(x: &[f64], y: &[f64]) -> f64 {
+    x.iter().zip(y).map(|(a, b)| a * b).sum()
+}
+
 /// Which basis functions appear in each column of the velocity basis E (chain.rs):
 /// θ: all; d: 1; φ: x and the in-plane shapes; q_in,m: φ_m; q_out,m: ψ_m.
+#[cfg(test)]
 fn velocity_pattern(layout: ChainLayout) -> Vec<Vec<usize>> {
     let (p_in, nb) = (layout.p_in, layout.basis());
     let mut pat = vec![
@@ -950,6 +1057,15 @@ fn modal_damping(s: &SingleLinkMatrices, zeta: f64) -> Result<DMatrix<f64>> {
 mod tests {
     use super::*;
 
+    /// The default machine with `modes` shapes per direction.
+    fn model_with_modes(modes: usize) -> MachineModel {
+        MachineModel::new(MachineParameters {
+            modes,
+            ..Default::default()
+        })
+        .unwrap()
+    }
+
     pub(crate) fn sample_state(model: &MachineModel) -> (Vec<f64>, Vec<f64>) {
         let n = model.dofs();
         let mut q = model.params.q0.to_vec();
@@ -1051,6 +1167,103 @@ mod tests {
         }
     }
 
+    /// M_l and the link force by the sums over the basis that the closed forms replace:
+    /// E from `velocity_basis`, W_bk = Σ_a G_ab E_ak over the non-zero pattern,
+    /// M_l[j][k] = Σ_b E_bj · W_bk, f_l[j] = −Σ_b W_bj · α_b − Σ_b w_b E_bj,z.
+    fn link_terms_by_basis(
+        model: &MachineModel,
+        q: &[f64],
+        dep: &DependentState,
+        i: usize,
+        rates: &[f64],
+    ) -> (Vec<f64>, Vec<f64>) {
+        let layout = model.layout();
+        let (nb, ns) = (layout.basis(), layout.coords());
+        let pattern = velocity_pattern(layout);
+        let gram = model.gram.as_slice();
+        let chain = model.mechanism.chain(q, i, dep.phi[i]);
+        let mut e = vec![Vector3::zeros(); nb * ns];
+        chain.velocity_basis(&mut e);
+        let mut w = vec![Vector3::zeros(); nb * ns];
+        for (k, pat) in pattern.iter().enumerate() {
+            for &a in pat {
+                for b in 0..nb {
+                    w[b * ns + k] += gram[a + nb * b] * e[a * ns + k];
+                }
+            }
+        }
+        let mut ml = vec![0.0; ns * ns];
+        for j in 0..ns {
+            for k in 0..ns {
+                ml[j + ns * k] = pattern[j]
+                    .iter()
+                    .map(|&b| e[b * ns + j].dot(&w[b * ns + k]))
+                    .sum();
+            }
+        }
+        let mut alpha = vec![Vector3::zeros(); nb];
+        chain.acceleration_basis(rates, &mut alpha);
+        let hl = (0..ns)
+            .map(|j| {
+                let h: f64 = (0..nb).map(|b| w[b * ns + j].dot(&alpha[b])).sum();
+                let grav: f64 = pattern[j]
+                    .iter()
+                    .map(|&b| model.weight[b] * e[b * ns + j].z)
+                    .sum();
+                -grav - h
+            })
+            .collect();
+        (ml, hl)
+    }
+
+    #[test]
+    fn link_block_and_force_match_the_sums_over_the_basis() {
+        // The closed forms against the basis sums, for p = 1, 2, 3, at a deflected,
+        // moving state.
+        for modes in [1, 2, 3] {
+            let model = model_with_modes(modes);
+            let (q, u) = sample_state(&model);
+            let dep = model.pose(&q, &mut model.workspace()).unwrap();
+            let layout = model.layout();
+            let (nb, ns) = (layout.basis(), layout.coords());
+            let frames = model.mechanism.frames(&q, &dep);
+            for i in 0..CHAINS {
+                let mut rates = vec![0.0; ns];
+                model
+                    .mechanism
+                    .local_rates(&u, i, 0.3 + i as f64, &mut rates);
+                let (ml_ref, hl_ref) = link_terms_by_basis(&model, &q, &dep, i, &rates);
+                let cfg = model.mechanism.chain_config(&q, i, dep.phi[i]);
+                let c = model.column_coefficients(&frames[i], cfg.q_in, cfg.q_out);
+                let mut ml = vec![f64::NAN; ns * ns];
+                model.link_block(&frames[i], &c, &mut ml);
+                let mut alpha = vec![Vector3::zeros(); nb];
+                model
+                    .mechanism
+                    .chain_in(&q, &dep, &frames, i)
+                    .acceleration_basis(&rates, &mut alpha);
+                let mut hl = vec![f64::NAN; ns];
+                model.link_force(&frames[i], &c, &alpha, &mut hl);
+                let scale = ml_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (k, (a, b)) in ml.iter().zip(&ml_ref).enumerate() {
+                    assert!(
+                        (a - b).abs() <= 1e-14 * scale,
+                        "p={modes} chain {i} M_l[{}][{}]: {a} vs {b}",
+                        k % ns,
+                        k / ns
+                    );
+                }
+                let scale = hl_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                for (j, (a, b)) in hl.iter().zip(&hl_ref).enumerate() {
+                    assert!(
+                        (a - b).abs() <= 1e-14 * scale,
+                        "p={modes} chain {i} f_l[{j}]: {a} vs {b}"
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn dot_and_cholesky_solve_match_plain_references() {
         // dot against the sum in order, for every remainder of the four partial sums;
@@ -1092,11 +1305,7 @@ mod tests {
     #[test]
     fn mass_matrix_is_symmetric_positive_definite() {
         for modes in [1, 2, 4] {
-            let p = MachineParameters {
-                modes,
-                ..Default::default()
-            };
-            let model = MachineModel::new(p).unwrap();
+            let model = model_with_modes(modes);
             let (q, _) = sample_state(&model);
             let mut dep = model.mechanism.initial_guess(&q);
             let m = model.mass_matrix(&q, &mut dep).unwrap();
