@@ -141,8 +141,8 @@ pub struct Workspace {
     alpha: Vec<Vector3<f64>>,
     rates: Vec<f64>,
     hl: DVector<f64>,
-    z: Mat9xN,
-    wz: crate::mechanism::kinematics::Mat9,
+    /// W^½ G + W^-½ X (9 × n_u), M_s = Sᵀ M_l' S + its Gram matrix (`assemble_mass`).
+    root: Mat9xN,
     f9: Vec9,
     u_dot: DVector<f64>,
     /// Forward-kinematics cache: q and solution of the last solve, with its LU.
@@ -285,8 +285,7 @@ impl MachineModel {
             alpha: vec![Vector3::zeros(); nb],
             rates: vec![0.0; ns],
             hl: DVector::zeros(ns),
-            z: Mat9xN::zeros(n),
-            wz: crate::mechanism::kinematics::Mat9::zeros(),
+            root: Mat9xN::zeros(n),
             f9: Vec9::zeros(),
             u_dot: DVector::zeros(n),
             chol: DMatrix::zeros(n, n),
@@ -377,8 +376,30 @@ impl MachineModel {
         Ok(dep)
     }
 
-    /// The pose of the rigid mechanism at q_a (for `tool.dr`): a function of q_a alone.
+    /// The pose of the rigid mechanism at q_a (for `tool.dr`), a function of q: Newton for
+    /// the rigid links from the flexible pose at q (cached) moved by one step with its LU
+    /// (the rigid constraints' residual there is the tip deflection, eq. 11), so that one
+    /// iteration converges; from the anchors if that fails.
     pub fn rigid_pose(&self, q: &[f64], ws: &mut Workspace) -> Result<DependentState> {
+        let qa = &q[..ACTUATED];
+        let mut dep = DependentState {
+            phi: [0.0; CHAINS],
+            position: Vector3::zeros(),
+            orientation: nalgebra::UnitQuaternion::identity(),
+        };
+        if let Ok(lu) = self.kinematics(q, &mut dep, ws)
+            && let frames = if ws.config_ready {
+                ws.frames
+            } else {
+                self.mechanism.frames(q, &dep)
+            }
+            && let Some(delta) = lu.solve(&(-self.mechanism.rigid_residual(q, &frames)))
+        {
+            self.mechanism.displace(&mut dep, &delta);
+            if self.rigid.forward(qa, &mut dep).is_ok() {
+                return Ok(dep);
+            }
+        }
         ws.anchors.solve_rigid(&self.mechanism, &self.rigid, q)
     }
 
@@ -420,80 +441,72 @@ impl MachineModel {
         let n = self.dofs();
         let layout = self.layout();
         let ns = layout.coords();
-        ws.wz.as_mut_slice().fill(0.0);
-
         // Links: M_l in closed form (`link_block`).
         let nss = ns * ns;
         for i in 0..CHAINS {
             let cfg = mech.chain_config(q, i, dep.phi[i]);
             let f = &ws.frames[i];
             ws.columns[i] = self.column_coefficients(f, cfg.q_in, cfg.q_out);
-            let ml = &mut ws.ml[i * nss..(i + 1) * nss];
-            self.link_block(f, &ws.columns[i], ml);
-            ws.wz[(i, i)] = ml[S_PHI + ns * S_PHI];
+            self.link_block(f, &ws.columns[i], &mut ws.ml[i * nss..(i + 1) * nss]);
         }
 
-        // Platform + spindle: v_P = G_P u, ω = G_ω u.
-        let m_pf = self.params.masses.platform;
+        // Platform + spindle: v_P = G_P u, ω = G_ω u, I_w = R I_pf Rᵀ.
         let rot = dep.orientation.to_rotation_matrix();
-        ws.iw = rot.matrix() * self.platform_inertia * rot.matrix().transpose();
-        for k in 0..3 {
-            ws.wz[(3 + k, 3 + k)] = m_pf;
-            for l in 0..3 {
-                ws.wz[(6 + k, 6 + l)] = ws.iw[(k, l)];
-            }
-        }
+        let rt = rot.matrix().transpose();
+        ws.iw = rot.matrix() * self.platform_inertia * rt;
         // With X (rows: the link φ couplings M_l[j][φ] at chain i's coordinates) and
         // W = diag(M_l,φφ, m_pf I, I_w): M_s = Sᵀ M_l S + Xᵀ G + Gᵀ X + Gᵀ W G
-        // = Sᵀ M_l S + Gᵀ Z + Zᵀ G, Z = ½ W G + X.
+        // = Sᵀ M_l' S + Hᵀ H with H = W^½ G + W^-½ X (W^½ = diag(√M_l,φφ, √m_pf I,
+        // I_pf^½ Rᵀ)) and M_l' = M_l − m_φ m_φᵀ / M_l,φφ off φ.
+        let phi_phi: [f64; CHAINS] = std::array::from_fn(|i| ws.ml[i * nss + S_PHI * (ns + 1)]);
+        let root_phi = phi_phi.map(f64::sqrt);
+        let root_pf = self.params.masses.platform.sqrt();
+        let root_i = self.platform_inertia.diagonal().map(f64::sqrt);
         {
             let gs = ws.g.as_slice();
-            let zs = ws.z.as_mut_slice();
-            // W is block diagonal: the three link scalars, m_pf I and I_w.
-            let w = &ws.wz;
-            for c in 0..n {
-                let gc = &gs[9 * c..9 * c + 9];
-                let zc = &mut zs[9 * c..9 * c + 9];
-                for k in 0..6 {
-                    zc[k] = 0.5 * w[(k, k)] * gc[k];
-                }
-                for k in 6..9 {
-                    let v = w[(k, 6)] * gc[6] + w[(k, 7)] * gc[7] + w[(k, 8)] * gc[8];
-                    zc[k] = 0.5 * v;
+            let hs = ws.root.as_mut_slice();
+            for (gc, hc) in gs.chunks_exact(9).zip(hs.chunks_exact_mut(9)) {
+                for k in 0..3 {
+                    hc[k] = root_phi[k] * gc[k];
+                    hc[3 + k] = root_pf * gc[3 + k];
+                    hc[6 + k] =
+                        root_i[k] * (rt[(k, 0)] * gc[6] + rt[(k, 1)] * gc[7] + rt[(k, 2)] * gc[8]);
                 }
             }
             for (i, global) in self.globals.iter().enumerate() {
                 let ml_phi = &ws.ml[i * nss + ns * S_PHI..i * nss + ns * (S_PHI + 1)];
                 for (j, (gj, x)) in global[..ns].iter().zip(ml_phi).enumerate() {
                     if j != S_PHI {
-                        zs[i + 9 * gj] += x;
+                        hs[i + 9 * gj] += x / root_phi[i];
                     }
                 }
             }
-            let zs = ws.z.as_slice();
+            let hs = ws.root.as_slice();
             let m = ws.mass.as_mut_slice();
             for c in 0..n {
-                let (gc, zc) = (&gs[9 * c..9 * c + 9], &zs[9 * c..9 * c + 9]);
+                let hc = &hs[9 * c..9 * c + 9];
                 for r in c..n {
-                    let (gr, zr) = (&gs[9 * r..9 * r + 9], &zs[9 * r..9 * r + 9]);
+                    let hr = &hs[9 * r..9 * r + 9];
                     let mut v = 0.0;
                     for k in 0..9 {
-                        v += gr[k] * zc[k] + zr[k] * gc[k];
+                        v += hr[k] * hc[k];
                     }
                     m[r + n * c] = v;
                     m[c + n * r] = v;
                 }
             }
-            // Direct part Sᵀ M_l S (the φ row and column went through G).
+            // Direct part Sᵀ M_l' S (the φ row and column went through H).
             for (i, global) in self.globals.iter().enumerate() {
                 let ml = &ws.ml[i * nss..(i + 1) * nss];
+                let ml_phi = &ml[ns * S_PHI..ns * (S_PHI + 1)];
                 for (k, (gk, mk)) in global[..ns].iter().zip(ml.chunks_exact(ns)).enumerate() {
                     if k == S_PHI {
                         continue;
                     }
+                    let xk = ml_phi[k] / phi_phi[i];
                     for (j, (gj, v)) in global[..ns].iter().zip(mk).enumerate() {
                         if j != S_PHI {
-                            m[gj + n * gk] += v;
+                            m[gj + n * gk] += v - ml_phi[j] * xk;
                         }
                     }
                 }
@@ -865,12 +878,17 @@ impl MachineModel {
         let nf = layout.modal();
         let mut strain = 0.0;
         let mut gravity = 0.0;
-        let mut r = vec![Vector3::zeros(); layout.basis()];
+        let mut r = [Vector3::zeros(); B_MAX];
+        let k = self.link_stiffness.as_slice();
         for i in 0..CHAINS {
             let o = mech.modal_offset(i);
-            let qf = DVector::from_column_slice(&q[o..o + nf]);
-            strain += 0.5 * qf.dot(&(&self.link_stiffness * &qf));
-            mech.chain(q, i, dep.phi[i]).position_basis(&mut r);
+            let qf = &q[o..o + nf];
+            let kq: f64 = (0..nf)
+                .map(|c| qf[c] * dot_plain(&k[nf * c..nf * (c + 1)], qf))
+                .sum();
+            strain += 0.5 * kq;
+            mech.chain(q, i, dep.phi[i])
+                .position_basis(&mut r[..layout.basis()]);
             gravity += self
                 .weight
                 .iter()

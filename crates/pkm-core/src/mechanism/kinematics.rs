@@ -156,6 +156,19 @@ impl Mechanism {
         (r, f, w_in, w_out)
     }
 
+    /// The residual of the rigid constraints (eq. 11 with q_f = 0) at a solution of the
+    /// flexible ones with the chain frames `frames` there: the tip deflections
+    /// w_in(L) n_in + w_out(L) e_t.
+    pub fn rigid_residual(&self, q: &[f64], frames: &[ChainFrame; CHAINS]) -> Vec9 {
+        let mut h = Vec9::zeros();
+        for (i, f) in frames.iter().enumerate() {
+            let (w_in, w_out) = self.tip_deflection(q, i);
+            h.fixed_rows_mut::<3>(3 * i)
+                .copy_from(&(w_in * f.n_in + w_out * f.et));
+        }
+        h
+    }
+
     /// Tip r_i(L) of link i.
     pub fn link_tip(&self, q: &[f64], i: usize, phi: f64) -> Vector3<f64> {
         self.tip(q, i, phi).0

@@ -138,15 +138,19 @@ impl Outputs {
         let a_tool = Vector3::new(a[3], a[4], a[5])
             + Vector3::new(a[6], a[7], a[8]).cross(&rt)
             + omega.cross(&omega.cross(&rt));
-        let m = ws.mass();
+        let m = ws.mass().as_slice();
         let n = u.len();
-        let mut ke = 0.0;
-        for c in 0..n {
-            for r in 0..n {
-                ke += u[r] * m[(r, c)] * u[c];
-            }
-        }
-        let ke = 0.5 * ke;
+        let ke = 0.5
+            * (0..n)
+                .map(|c| {
+                    let mu: f64 = m[n * c..n * (c + 1)]
+                        .iter()
+                        .zip(u)
+                        .map(|(a, b)| a * b)
+                        .sum();
+                    u[c] * mu
+                })
+                .sum::<f64>();
         let pe = model.potential_energy(q, dep);
         let mut o = Outputs {
             tool_r: arr(tool),
