@@ -736,15 +736,17 @@ impl MachineModel {
         }
         // Elastic and damping forces of the links.
         let nf = layout.modal();
+        let (ks, cs) = (self.link_stiffness.as_slice(), self.link_damping.as_slice());
+        let force = ws.force.as_mut_slice();
         for i in 0..CHAINS {
             let o = mech.modal_offset(i);
-            for r in 0..nf {
+            let (qf, uf) = (&q[o..o + nf], &u[o..o + nf]);
+            for (r, fr) in force[o..o + nf].iter_mut().enumerate() {
                 let mut f = 0.0;
                 for c in 0..nf {
-                    f += self.link_stiffness[(r, c)] * q[o + c]
-                        + self.link_damping[(r, c)] * u[o + c];
+                    f += ks[r + nf * c] * qf[c] + cs[r + nf * c] * uf[c];
                 }
-                ws.force[o + r] -= f;
+                *fr -= f;
             }
         }
         Ok((v_dep, gamma))
