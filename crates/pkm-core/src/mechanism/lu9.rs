@@ -54,16 +54,22 @@ impl Lu9 {
         forward::<6>(lu, &mut x);
         forward::<7>(lu, &mut x);
         forward::<8>(lu, &mut x);
-        backward::<8>(lu, &mut x);
-        backward::<7>(lu, &mut x);
-        backward::<6>(lu, &mut x);
-        backward::<5>(lu, &mut x);
-        backward::<4>(lu, &mut x);
-        backward::<3>(lu, &mut x);
-        backward::<2>(lu, &mut x);
-        backward::<1>(lu, &mut x);
-        backward::<0>(lu, &mut x);
+        self.backward_in_place(&mut x);
         *b = x;
+    }
+
+    /// U x = y in place.
+    fn backward_in_place(&self, x: &mut [f64; 9]) {
+        let lu = &self.lu;
+        backward::<8>(lu, x);
+        backward::<7>(lu, x);
+        backward::<6>(lu, x);
+        backward::<5>(lu, x);
+        backward::<4>(lu, x);
+        backward::<3>(lu, x);
+        backward::<2>(lu, x);
+        backward::<1>(lu, x);
+        backward::<0>(lu, x);
     }
 
     /// H⁻¹ b, or None if a pivot is zero.
@@ -83,12 +89,22 @@ impl Lu9 {
             return None;
         }
         let mut inv = [[0.0; 9]; 9];
-        for c in 0..9 {
-            let mut e = [0.0; 9];
-            e[c] = 1.0;
-            self.solve_in_place(&mut e);
+        for (i0, &c) in self.perm.iter().enumerate() {
+            // P e_c = e_i0: the forward substitution starts at row i0 (the rows above
+            // are zero; the sums skip their zero terms, the values are the same).
+            let mut x = [0.0; 9];
+            x[i0] = 1.0;
+            for i in i0 + 1..9 {
+                let s = self.lu[i][i0..i]
+                    .iter()
+                    .zip(&x[i0..i])
+                    .map(|(l, v)| l * v)
+                    .sum::<f64>();
+                x[i] -= s;
+            }
+            self.backward_in_place(&mut x);
             for r in 0..9 {
-                inv[r][c] = e[r];
+                inv[r][c] = x[r];
             }
         }
         Some(inv)
