@@ -278,7 +278,13 @@ impl MachineModel {
             g: Mat9xN::zeros(n),
             mass: DMatrix::zeros(n, n),
             force: DVector::zeros(n),
-            ml: vec![0.0; CHAINS * ns * ns],
+            ml: {
+                let mut ml = vec![0.0; CHAINS * ns * ns];
+                for block in ml.chunks_exact_mut(ns * ns) {
+                    self.link_block_constant(block);
+                }
+                ml
+            },
             columns: [ColumnCoefficients::default(); CHAINS],
             iw: Matrix3::zeros(),
             frames: [ChainFrame::new(0.0, 0.0); CHAINS],
@@ -426,8 +432,10 @@ impl MachineModel {
         self.assemble_force(q, u, loads, target, &lu, dep, ws)
     }
 
-    /// The configuration part of eq. (18) at q: G (eq. 16), the link velocity bases E,
-    /// W = Gram·E and M_l per chain, the platform inertia in {O}, and M_s.
+    /// The configuration part of eq. (18) at q: G (eq. 16), M_l per chain, the platform
+    /// inertia in {O}, and M_s. Not inlined, nor are its parts and the force part: one
+    /// inlined body of them all kept fewer operands in registers (3 % more instructions).
+    #[inline(never)]
     fn assemble_mass(
         &self,
         q: &[f64],
@@ -483,18 +491,7 @@ impl MachineModel {
             }
             let hs = ws.root.as_slice();
             let m = ws.mass.as_mut_slice();
-            for c in 0..n {
-                let hc = &hs[9 * c..9 * c + 9];
-                for r in c..n {
-                    let hr = &hs[9 * r..9 * r + 9];
-                    let mut v = 0.0;
-                    for k in 0..9 {
-                        v += hr[k] * hc[k];
-                    }
-                    m[r + n * c] = v;
-                    m[c + n * r] = v;
-                }
-            }
+            gram_of_columns(hs.as_chunks::<9>().0, m);
             // Direct part Sᵀ M_l' S (the φ row and column went through H).
             for (i, global) in self.globals.iter().enumerate() {
                 let ml = &ws.ml[i * nss..(i + 1) * nss];
@@ -540,6 +537,7 @@ impl MachineModel {
 
     /// The frame coefficients of chain i's θ and φ columns of E (`ChainKinematics::
     /// velocity_basis`): ∂r/∂θ = Σ_a f_a (ct_a e_t + cr_a e_r), ∂r/∂φ = x n_in + Σ_a f_a cu_a u.
+    #[inline(never)]
     fn column_coefficients(
         &self,
         f: &ChainFrame,
@@ -564,7 +562,9 @@ impl MachineModel {
     /// e_z·n_in = −cos φ, e_r·u = −cos φ, e_r·n_in = sin φ): with g = G c for the column
     /// coefficients c of `column_coefficients`, M_θθ = ct·G ct + cr·G cr,
     /// M_θφ = sin φ (G cr)_x − cos φ cu·G cr, M_dφ = −cos φ G_1x − sin φ (G cu)_1,
-    /// M_φφ = G_xx + cu·G cu; the rest are Gram entries or vanish. Column-major ns × ns.
+    /// M_φφ = G_xx + cu·G cu; the rest, Gram entries or zeros, are `link_block_constant`'s.
+    /// Column-major ns × ns; writes the entries that depend on q.
+    #[inline(never)]
     fn link_block(&self, f: &ChainFrame, c: &ColumnCoefficients, ml: &mut [f64]) {
         let layout = self.layout();
         let (nb, ns, p_in) = (layout.basis(), layout.coords(), layout.p_in);
@@ -587,25 +587,48 @@ impl MachineModel {
             S_THETA,
             dot_plain(&c.ct[..nb], &gct[..nb]) + dot_plain(&c.cr[..nb], &gcr[..nb]),
         );
-        put(S_THETA, S_D, 0.0);
         put(
             S_THETA,
             S_PHI,
             sphi * gcr[B_X] - cphi * dot_plain(&c.cu[..nb], &gcr[..nb]),
         );
-        put(S_D, S_D, g(B_ONE, B_ONE));
         put(S_D, S_PHI, -cphi * g(B_ONE, B_X) - sphi * gcu[B_ONE]);
         put(
             S_PHI,
             S_PHI,
             g(B_X, B_X) + dot_plain(&c.cu[..nb], &gcu[..nb]),
         );
+        for m in 0..layout.modal() {
+            let (j, a) = (S_MODAL + m, B_SHAPE + m);
+            if m < p_in {
+                put(S_THETA, j, sphi * gcr[a]);
+                put(S_D, j, -cphi * g(B_ONE, a));
+            } else {
+                put(S_THETA, j, gct[a]);
+            }
+        }
+    }
+
+    /// The entries of M_l that do not depend on q (`link_block` writes the others): Gram
+    /// entries (M_dd, M_φ,in, the modal blocks) and zeros (M_θd, M_d,out, M_φ,out,
+    /// M_in,out).
+    fn link_block_constant(&self, ml: &mut [f64]) {
+        let layout = self.layout();
+        let (ns, p_in) = (layout.coords(), layout.p_in);
+        let g = |a: usize, b: usize| self.gram[(a, b)];
+        let mut put = |j: usize, k: usize, v: f64| {
+            ml[j + ns * k] = v;
+            ml[k + ns * j] = v;
+        };
+        put(S_THETA, S_D, 0.0);
+        put(S_D, S_D, g(B_ONE, B_ONE));
         let modal = layout.modal();
         for m in 0..modal {
             let (j, a) = (S_MODAL + m, B_SHAPE + m);
             let inp = m < p_in;
-            put(S_THETA, j, if inp { sphi * gcr[a] } else { gct[a] });
-            put(S_D, j, if inp { -cphi * g(B_ONE, a) } else { 0.0 });
+            if !inp {
+                put(S_D, j, 0.0);
+            }
             put(S_PHI, j, if inp { g(B_X, a) } else { 0.0 });
             for l in 0..modal {
                 let same = (l < p_in) == inp;
@@ -617,6 +640,7 @@ impl MachineModel {
     /// The link's generalized inertia and gravity forces on its local coordinates,
     /// −Σ_a E_aj · β_a with β_a = Σ_b G_ab α_b + w_a e_z (w: the weights ∫ f_a ρA g dx),
     /// over the frame coefficients of E (`column_coefficients`).
+    #[inline(never)]
     fn link_force(
         &self,
         f: &ChainFrame,
@@ -628,33 +652,39 @@ impl MachineModel {
         let (nb, p_in) = (layout.basis(), layout.p_in);
         let gram = self.gram.as_slice();
         let weight = self.weight.as_slice();
-        let (mut bt, mut br, mut bu) = ([0.0; B_MAX], [0.0; B_MAX], [0.0; B_MAX]);
-        let mut bn = [0.0; B_MAX];
-        let mut bz0 = 0.0;
+        // The projections of β_a that E's columns need (the coefficients vanish
+        // elsewhere): e_t for 1, x and the in-plane shapes (θ) and the out-of-plane
+        // shapes, e_r for the out-of-plane (θ), u for the in-plane (φ), n_in for x (φ)
+        // and the in-plane shapes, e_z for 1 (d).
+        let (mut s_t, mut s_r, mut s_u, mut bn_x) = (-0.0, -0.0, -0.0, 0.0);
         for a in 0..nb {
             let mut beta = Vector3::new(0.0, 0.0, weight[a]);
             for (b, ab) in alpha.iter().enumerate() {
                 beta += gram[a + nb * b] * ab;
             }
-            bt[a] = beta.dot(&f.et);
-            br[a] = beta.dot(&f.er);
-            bu[a] = beta.dot(&f.u);
-            bn[a] = beta.dot(&f.n_in);
-            if a == B_ONE {
-                bz0 = beta.z;
+            if a < B_SHAPE + p_in {
+                s_t += c.ct[a] * beta.dot(&f.et);
+            }
+            match a {
+                B_ONE => hl[S_D] = -beta.z,
+                B_X => bn_x = beta.dot(&f.n_in),
+                _ if a < B_SHAPE + p_in => {
+                    s_u += c.cu[a] * beta.dot(&f.u);
+                    hl[S_MODAL + a - B_SHAPE] = -beta.dot(&f.n_in);
+                }
+                _ => {
+                    s_r += c.cr[a] * beta.dot(&f.er);
+                    hl[S_MODAL + a - B_SHAPE] = -beta.dot(&f.et);
+                }
             }
         }
-        hl[S_THETA] = -(dot_plain(&c.ct[..nb], &bt[..nb]) + dot_plain(&c.cr[..nb], &br[..nb]));
-        hl[S_D] = -bz0;
-        hl[S_PHI] = -(bn[B_X] + dot_plain(&c.cu[..nb], &bu[..nb]));
-        for m in 0..layout.modal() {
-            let a = B_SHAPE + m;
-            hl[S_MODAL + m] = -if m < p_in { bn[a] } else { bt[a] };
-        }
+        hl[S_THETA] = -(s_t + s_r);
+        hl[S_PHI] = -(bn_x + s_u);
     }
 
     /// The force part Q − h of eq. (18) at (q, u), over the configuration part in `ws`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
     fn assemble_force(
         &self,
         q: &[f64],
@@ -940,6 +970,26 @@ struct ColumnCoefficients {
     cu: [f64; B_MAX],
 }
 
+/// M = Hᵀ H (column-major n × n) for the n columns of H (9 each): every entry as two
+/// partial sums over the even and the odd k < 8 (two lanes), then k = 8; the lower
+/// triangle, mirrored.
+#[inline(never)]
+fn gram_of_columns(h: &[[f64; 9]], m: &mut [f64]) {
+    let n = h.len();
+    for (c, hc) in h.iter().enumerate() {
+        for (r, hr) in h.iter().enumerate().skip(c) {
+            let mut acc = [0.0; 2];
+            for k in 0..4 {
+                acc[0] += hr[2 * k] * hc[2 * k];
+                acc[1] += hr[2 * k + 1] * hc[2 * k + 1];
+            }
+            let v = (acc[0] + acc[1]) + hr[8] * hc[8];
+            m[r + n * c] = v;
+            m[c + n * r] = v;
+        }
+    }
+}
+
 /// Σ x_i y_i in order.
 fn dot_plain(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(a, b)| a * b).sum()
@@ -967,9 +1017,22 @@ fn velocity_pattern(layout: ChainLayout) -> Vec<Vec<usize>> {
 /// of L is kept in column i (entries a[n i .. n i + i], the diagonal at a[n i + i]), so
 /// that every inner product runs over contiguous memory. False if A is not positive
 /// definite.
+#[inline(never)]
 fn cholesky_factor_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
     let a = a.as_mut_slice();
+    // The sizes n_u = 6 + 6p of the machine as constants (the loops know their bounds).
+    match n {
+        12 => cholesky_rows_n(a, 12),
+        18 => cholesky_rows_n(a, 18),
+        24 => cholesky_rows_n(a, 24),
+        _ => cholesky_rows_n(a, n),
+    }
+}
+
+/// [`cholesky_factor_in_place`] on the n × n slice `a`; inlined at constant n.
+#[inline(always)]
+fn cholesky_rows_n(a: &mut [f64], n: usize) -> bool {
     for j in 0..n {
         let (head, tail) = a.split_at_mut(n * (j + 1));
         let lj = &head[n * j..n * j + j];
@@ -989,9 +1052,20 @@ fn cholesky_factor_in_place(a: &mut DMatrix<f64>) -> bool {
 }
 
 /// Solves L Lᵀ x = b in place with the factor of [`cholesky_factor_in_place`].
+#[inline(never)]
 fn cholesky_solve(l: &DMatrix<f64>, b: &mut [f64]) {
-    let n = l.nrows();
     let a = l.as_slice();
+    match b.len() {
+        12 => cholesky_solve_n(a, &mut b[..12], 12),
+        18 => cholesky_solve_n(a, &mut b[..18], 18),
+        24 => cholesky_solve_n(a, &mut b[..24], 24),
+        n => cholesky_solve_n(a, b, n),
+    }
+}
+
+/// [`cholesky_solve`] with the factor `a` (n × n); inlined at constant n.
+#[inline(always)]
+fn cholesky_solve_n(a: &[f64], b: &mut [f64], n: usize) {
     // Forward: L y = b with L(i, k) = a[n i + k].
     for i in 0..n {
         let s = b[i] - dot(&a[n * i..n * i + i], &b[..i]);
@@ -1256,6 +1330,7 @@ mod tests {
                 let cfg = model.mechanism.chain_config(&q, i, dep.phi[i]);
                 let c = model.column_coefficients(&frames[i], cfg.q_in, cfg.q_out);
                 let mut ml = vec![f64::NAN; ns * ns];
+                model.link_block_constant(&mut ml);
                 model.link_block(&frames[i], &c, &mut ml);
                 let mut alpha = vec![Vector3::zeros(); nb];
                 model
