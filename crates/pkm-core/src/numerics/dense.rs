@@ -122,6 +122,201 @@ fn pass_avx<const K: usize>(y: &mut [f64], columns: &[&[f64]; K], xs: &[f64; K])
     4 * blocks
 }
 
+/// A column-major matrix by its nonzero entries, for y ← y + A x: the rows with one entry,
+/// and the others in chunks of four rows (padded) that share a column set (a row joins a
+/// set that includes its columns and at most a quarter more), each chunk's entries four at a time column by
+/// column. A copy of the entries: built once per matrix.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SparseMatrix {
+    rows: usize,
+    columns: usize,
+    singles: Vec<(usize, usize, f64)>,
+    chunks: Vec<Chunk>,
+}
+
+/// Up to four rows (`len` of them; the rest repeat the first and are not written), their
+/// columns and the entries of each column (zero in the padding).
+#[derive(Debug, Clone, PartialEq)]
+struct Chunk {
+    rows: [usize; 4],
+    len: usize,
+    columns: Vec<usize>,
+    entries: Vec<[f64; 4]>,
+}
+
+impl SparseMatrix {
+    /// The matrix of `rows` rows in column-major `a` (a.len() a multiple of it).
+    pub fn of(a: &[f64], rows: usize) -> Self {
+        let columns = a.len().checked_div(rows).unwrap_or(0);
+        let entry = |r: usize, c: usize| a[r + rows * c];
+        let mut singles = Vec::new();
+        // Column sets and their rows, the largest set first.
+        let mut sets: Vec<(Vec<usize>, Vec<usize>)> = Vec::new();
+        let mut many = Vec::new();
+        for r in 0..rows {
+            let own: Vec<usize> = (0..columns).filter(|&c| entry(r, c) != 0.0).collect();
+            match own.len() {
+                0 => {}
+                1 => singles.push((r, own[0], entry(r, own[0]))),
+                _ => many.push((r, own)),
+            }
+        }
+        many.sort_by_key(|(r, own)| (std::cmp::Reverse(own.len()), *r));
+        for (r, own) in many {
+            // A row joins a set that holds its columns and at most a quarter more.
+            match sets.iter_mut().find(|(set, _)| {
+                set.len() - own.len() <= own.len() / 4
+                    && own.iter().all(|c| set.binary_search(c).is_ok())
+            }) {
+                Some((_, members)) => members.push(r),
+                None => sets.push((own, vec![r])),
+            }
+        }
+        let mut chunks = Vec::new();
+        for (set, mut members) in sets {
+            members.sort_unstable();
+            for four in members.chunks(4) {
+                let rows: [usize; 4] =
+                    std::array::from_fn(|k| four.get(k).copied().unwrap_or(four[0]));
+                let entries = set
+                    .iter()
+                    .map(|&c| {
+                        std::array::from_fn(|k| {
+                            if k < four.len() {
+                                entry(rows[k], c)
+                            } else {
+                                0.0
+                            }
+                        })
+                    })
+                    .collect();
+                chunks.push(Chunk {
+                    rows,
+                    len: four.len(),
+                    columns: set.clone(),
+                    entries,
+                });
+            }
+        }
+        SparseMatrix {
+            rows,
+            columns,
+            singles,
+            chunks,
+        }
+    }
+
+    /// Whether y ← y + A x has this matrix's shape (y.len() rows, x.len() columns).
+    pub fn fits(&self, y: &[f64], x: &[f64]) -> bool {
+        self.rows == y.len() && self.columns == x.len()
+    }
+
+    /// Multiply–adds of one product (the padding included).
+    pub fn cost(&self) -> usize {
+        self.singles.len()
+            + self
+                .chunks
+                .iter()
+                .map(|c| 4 * c.columns.len())
+                .sum::<usize>()
+    }
+
+    /// y ← y + A x: every y_i adds its terms a_ic x_c in increasing c as
+    /// [`add_matrix_vector`] does, without the zeros of A (so the same bits for finite x,
+    /// but for the sign of a zero y_i). Panics unless [`SparseMatrix::fits`].
+    pub fn add_matrix_vector(&self, y: &mut [f64], x: &[f64]) {
+        assert!(
+            self.fits(y, x),
+            "y and x must have the matrix's rows and columns"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor has AVX (checked just above).
+            unsafe { self.add_avx(y, x) };
+            return;
+        }
+        self.add_body::<false>(y, x);
+    }
+
+    /// [`SparseMatrix::add_body`] compiled with AVX (four lanes a chunk, no FMA).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    fn add_avx(&self, y: &mut [f64], x: &[f64]) {
+        self.add_body::<true>(y, x);
+    }
+
+    /// The singles, then each chunk: its four y_r, the terms of its columns in order, back.
+    /// `AVX` only from [`SparseMatrix::add_avx`].
+    #[inline(always)]
+    fn add_body<const AVX: bool>(&self, y: &mut [f64], x: &[f64]) {
+        for &(r, c, a) in &self.singles {
+            y[r] += a * x[c];
+        }
+        for chunk in &self.chunks {
+            let acc = chunk.rows.map(|r| y[r]);
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: AVX is true only in add_avx, called where the processor has AVX; the
+            // columns are < self.columns = x.len() (built so by `of`, checked by `fits`).
+            let acc = if AVX {
+                unsafe { chunk_avx(acc, &chunk.columns, &chunk.entries, x) }
+            } else {
+                chunk_terms(acc, &chunk.columns, &chunk.entries, x)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let acc = chunk_terms(acc, &chunk.columns, &chunk.entries, x);
+            for (&r, v) in chunk.rows[..chunk.len].iter().zip(acc) {
+                y[r] = v;
+            }
+        }
+    }
+}
+
+/// acc_k ← (((acc_k + a_{c₀k} x_{c₀}) + a_{c₁k} x_{c₁}) + …) over the chunk's columns.
+#[inline(always)]
+fn chunk_terms(mut acc: [f64; 4], columns: &[usize], entries: &[[f64; 4]], x: &[f64]) -> [f64; 4] {
+    for (&c, a) in columns.iter().zip(entries) {
+        let xc = x[c];
+        for k in 0..4 {
+            acc[k] += a[k] * xc;
+        }
+    }
+    acc
+}
+
+/// [`chunk_terms`] in one AVX register (no FMA: the same bits), four columns a loop.
+///
+/// # Safety
+/// AVX, and every column index < x.len().
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn chunk_avx(acc: [f64; 4], columns: &[usize], entries: &[[f64; 4]], x: &[f64]) -> [f64; 4] {
+    use std::arch::x86_64::*;
+    let mut out = [0.0; 4];
+    // SAFETY: loads and stores of four f64 from and to arrays of four; x[c] with c <
+    // x.len() (the caller's promise).
+    unsafe {
+        let term = |v: __m256d, c: usize, a: &[f64; 4]| {
+            let xc = _mm256_set1_pd(*x.get_unchecked(c));
+            _mm256_add_pd(v, _mm256_mul_pd(_mm256_loadu_pd(a.as_ptr()), xc))
+        };
+        let mut v = _mm256_loadu_pd(acc.as_ptr());
+        let (c4, e4) = (columns.chunks_exact(4), entries.chunks_exact(4));
+        let (c_rest, e_rest) = (c4.remainder(), e4.remainder());
+        for (c, a) in c4.zip(e4) {
+            v = term(v, c[0], &a[0]);
+            v = term(v, c[1], &a[1]);
+            v = term(v, c[2], &a[2]);
+            v = term(v, c[3], &a[3]);
+        }
+        for (&c, a) in c_rest.iter().zip(e_rest) {
+            v = term(v, c, a);
+        }
+        _mm256_storeu_pd(out.as_mut_ptr(), v);
+    }
+    out
+}
+
 /// The quadratic form xᵀ A x of a column-major square A: Σ_c x_c (A x)_c, with A x by
 /// [`add_matrix_vector`] into `scratch` (length ≥ x.len()).
 pub fn quadratic_form(a: &[f64], x: &[f64], scratch: &mut [f64]) -> f64 {
@@ -210,6 +405,58 @@ mod tests {
             assert_eq!(fast, plain, "{rows} rows");
             assert_eq!(baseline, plain, "{rows} rows, baseline path");
         }
+    }
+
+    /// A 33 × 36 matrix of the output map's shape: rows on column ranges, single entries,
+    /// scattered zeros, a row whose columns are a subset of others', an empty row.
+    fn sparse(rows: usize, cols: usize) -> Vec<f64> {
+        let mut a = values(rows * cols, 3);
+        for r in 0..rows {
+            for c in 0..cols {
+                let keep = match r {
+                    0..=5 => c < 18 && c % 4 < 2 || c < 6,
+                    6..=8 => c >= 18,
+                    9..=11 => c < 24,
+                    12..=23 => c == (r - 12) + 12 * ((r - 12) / 6),
+                    24 => false,
+                    25 => c < 6 && c != 3,
+                    _ => c < 18 && (c + r) % 3 != 0,
+                };
+                if !keep {
+                    a[r + rows * c] = 0.0;
+                }
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn sparse_product_equals_the_column_by_column_loop_bit_for_bit() {
+        let (rows, cols) = (33, 36);
+        let a = sparse(rows, cols);
+        let m = SparseMatrix::of(&a, rows);
+        let (y0, x) = (values(rows, 5), values(cols, 17));
+        assert!(m.fits(&y0, &x) && !m.fits(&y0, &x[1..]));
+        let nonzero = a.iter().filter(|v| **v != 0.0).count();
+        assert!(
+            m.cost() >= nonzero && m.cost() < rows * cols / 2,
+            "{}",
+            m.cost()
+        );
+        let (mut fast, mut plain, mut baseline) = (y0.clone(), y0.clone(), y0);
+        m.add_matrix_vector(&mut fast, &x);
+        m.add_body::<false>(&mut baseline, &x);
+        column_by_column(&mut plain, &a, &x);
+        assert_eq!(fast, plain);
+        assert_eq!(baseline, plain, "baseline path");
+        // A dense matrix: one chunk per four rows over all columns.
+        let d = values(rows * cols, 4);
+        let m = SparseMatrix::of(&d, rows);
+        assert_eq!(m.cost(), rows.div_ceil(4) * 4 * cols);
+        let (mut fast, mut plain) = (values(rows, 6), values(rows, 6));
+        m.add_matrix_vector(&mut fast, &x);
+        column_by_column(&mut plain, &d, &x);
+        assert_eq!(fast, plain);
     }
 
     #[test]

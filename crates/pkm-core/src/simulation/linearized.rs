@@ -22,10 +22,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, Result, require_field};
-use crate::numerics::dense;
+use crate::numerics::dense::{self, SparseMatrix};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
+use std::sync::OnceLock;
 
 /// The system seen by the linearised stepper.
 pub trait Plant {
@@ -128,9 +129,60 @@ pub struct Linearization {
     /// o(y*, w*).
     pub o: Vec<f64>,
     /// ∂o/∂y (column-major, n_o × n).
-    pub o_y: Vec<f64>,
+    pub o_y: OutputMap,
     /// ∂o/∂w (n_o × m).
     pub o_w: Vec<f64>,
+}
+
+/// ∂o/∂y and, from its first product on, its nonzero entries (a [`SparseMatrix`]): the
+/// values cannot be changed in place, so the sparse copy cannot go stale.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(from = "Vec<f64>", into = "Vec<f64>")]
+pub struct OutputMap {
+    values: Vec<f64>,
+    sparse: OnceLock<SparseMatrix>,
+}
+
+impl From<Vec<f64>> for OutputMap {
+    fn from(values: Vec<f64>) -> Self {
+        OutputMap {
+            values,
+            sparse: OnceLock::new(),
+        }
+    }
+}
+
+impl From<OutputMap> for Vec<f64> {
+    fn from(map: OutputMap) -> Self {
+        map.values
+    }
+}
+
+impl std::ops::Deref for OutputMap {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.values
+    }
+}
+
+impl PartialEq for OutputMap {
+    fn eq(&self, other: &Self) -> bool {
+        self.values == other.values
+    }
+}
+
+impl OutputMap {
+    /// y ← y + (∂o/∂y) x over the nonzero entries (y.len() = n_o, x.len() = n).
+    pub fn add_product(&self, y: &mut [f64], x: &[f64]) {
+        let sparse = self
+            .sparse
+            .get_or_init(|| SparseMatrix::of(&self.values, y.len()));
+        if sparse.fits(y, x) {
+            sparse.add_matrix_vector(y, x);
+        } else {
+            dense::add_matrix_vector(y, &self.values, x);
+        }
+    }
 }
 
 /// The exact discrete propagator for one step size.
@@ -196,7 +248,14 @@ impl StateBytes for LinearizedStepper {
         w.bool(self.lin.is_some());
         if let Some(lin) = &self.lin {
             for v in [
-                &lin.y, &lin.w, &lin.f, &lin.a, &lin.g, &lin.o, &lin.o_y, &lin.o_w,
+                &lin.y[..],
+                &lin.w,
+                &lin.f,
+                &lin.a,
+                &lin.g,
+                &lin.o,
+                &lin.o_y,
+                &lin.o_w,
             ] {
                 w.f64s(v);
             }
@@ -238,7 +297,7 @@ impl StateBytes for LinearizedStepper {
                 a: r.f64s("A")?,
                 g: r.f64s("G")?,
                 o: r.f64s("o*")?,
-                o_y: r.f64s("do/dy")?,
+                o_y: r.f64s("do/dy")?.into(),
                 o_w: r.f64s("do/dw")?,
             })
         } else {
@@ -433,7 +492,7 @@ impl LinearizedStepper {
             a,
             g,
             o,
-            o_y,
+            o_y: o_y.into(),
             o_w,
         });
         self.propagators.clear();
@@ -642,7 +701,8 @@ impl LinearizedStepper {
         dw.iter_mut()
             .zip(w.iter().zip(&lin.w))
             .for_each(|(di, (a, b))| *di = a - b);
-        dense::add_matrix_vectors(out, &[(&lin.o_y, dy), (&lin.o_w, dw)]);
+        lin.o_y.add_product(out, dy);
+        dense::add_matrix_vector(out, &lin.o_w, dw);
         Ok(())
     }
 
@@ -652,7 +712,7 @@ impl LinearizedStepper {
         self.options.validate()?;
         if let Some(l) = &self.lin {
             for (field, v, len) in [
-                ("linearized.y*", &l.y, n),
+                ("linearized.y*", &l.y[..], n),
                 ("linearized.w*", &l.w, m),
                 ("linearized.F*", &l.f, n),
                 ("linearized.A", &l.a, n * n),
@@ -829,6 +889,33 @@ mod tests {
         let mut o = [0.0];
         s.outputs(&y, &[slope * t], &mut o).unwrap();
         assert!((o[0] - 3.0 * y[0]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn outputs_follow_a_replaced_output_map_and_equal_the_dense_product() {
+        // Two outputs of a 2-state plant: the map's pattern changes with the linearisation.
+        let lin = |o_y: Vec<f64>| Linearization {
+            y: vec![0.5, -0.25],
+            w: vec![1.0],
+            f: vec![0.0; 2],
+            a: vec![0.0; 4],
+            g: vec![0.0; 4],
+            o: vec![0.125, -2.0],
+            o_y: o_y.into(),
+            o_w: vec![0.5, 0.0],
+        };
+        let mut s = LinearizedStepper::new(LinearizedOptions::default()).unwrap();
+        let (y, w) = ([0.75, 1.5], [3.0]);
+        for o_y in [vec![2.0, 0.0, 0.0, -3.0], vec![2.0, 7.0, 5.0, -3.0]] {
+            s.lin = Some(lin(o_y.clone()));
+            let mut out = [0.0; 2];
+            s.outputs(&y, &w, &mut out).unwrap();
+            let l = s.lin.as_ref().unwrap();
+            let mut dense_out = l.o.clone();
+            let dy = [y[0] - l.y[0], y[1] - l.y[1]];
+            dense::add_matrix_vectors(&mut dense_out, &[(&o_y, &dy), (&l.o_w, &[w[0] - l.w[0]])]);
+            assert_eq!(out.to_vec(), dense_out);
+        }
     }
 
     #[test]
