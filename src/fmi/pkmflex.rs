@@ -1099,7 +1099,7 @@ mod tests {
         inst.set(
             "fmi2SetInteger",
             &[method],
-            vec![Value::Integer(2)],
+            |_| Some(Value::Integer(2)),
             &[VarType::Integer],
         )
         .unwrap();
@@ -1127,7 +1127,9 @@ mod tests {
         inst.do_step(1e-4, 1e-4).unwrap();
         let read = |inst: &mut Instance<PkmFlex>, name: &str| {
             let vr = by_name(name).unwrap().value_reference;
-            inst.get("fmi2GetReal", &[vr], &[VarType::Real])
+            let mut values = Vec::new();
+            inst.get("fmi2GetReal", &[vr], &[VarType::Real], |v| values.push(v))
+                .map(|()| values)
         };
         assert_eq!(read(&mut inst, "energy.potential"), Err(FMI2_ERROR));
         assert_eq!(inst.mode(), Mode::StepComplete);

@@ -226,15 +226,16 @@ pub fn fmi2Reset<M: CoSimModel>(c: fmi2Component) -> fmi2Status {
     with::<M>(c, "fmi2Reset", |i| i.reset())
 }
 
-/// fmi2GetXXX: reads `vr` into `out` with `conv`.
-unsafe fn get_values<M: CoSimModel, T>(
+/// fmi2GetXXX: reads `vr` into `out` with `conv`, through a buffer (on the stack for up
+/// to 16 values), so that a refused call writes nothing.
+unsafe fn get_values<M: CoSimModel, T: Copy + Default>(
     c: fmi2Component,
     func: &'static str,
     vr: *const fmi2ValueReference,
     nvr: usize,
     out: *mut T,
     types: &'static [VarType],
-    conv: impl Fn(&mut Instance<M>, Vec<Value>) -> Vec<T>,
+    conv: impl Fn(Value) -> T,
 ) -> fmi2Status {
     with::<M>(c, func, |inst| {
         // SAFETY: arrays of nvr elements.
@@ -242,10 +243,19 @@ unsafe fn get_values<M: CoSimModel, T>(
         else {
             return Err(null_arg(inst, func, "vr or value"));
         };
-        let vals = inst.get(func, vrs, types)?;
-        for (d, v) in dst.iter_mut().zip(conv(inst, vals)) {
-            *d = v;
-        }
+        let (mut stack, mut heap) = ([T::default(); 16], Vec::new());
+        let buf = if nvr <= stack.len() {
+            &mut stack[..nvr]
+        } else {
+            heap.resize(nvr, T::default());
+            &mut heap[..]
+        };
+        let mut k = 0;
+        inst.get(func, vrs, types, |v| {
+            buf[k] = conv(v);
+            k += 1;
+        })?;
+        dst.copy_from_slice(buf);
         Ok(())
     })
 }
@@ -266,14 +276,7 @@ unsafe fn set_values<M: CoSimModel, T: Copy>(
         else {
             return Err(null_arg(inst, func, "vr or value"));
         };
-        let mut vals = Vec::with_capacity(nvr);
-        for &x in src {
-            match conv(x) {
-                Some(v) => vals.push(v),
-                None => return Err(null_arg(inst, func, "value[i]")),
-            }
-        }
-        inst.set(func, vrs, vals, types)
+        inst.set(func, vrs, |i| conv(src[i]), types)
     })
 }
 
@@ -290,10 +293,8 @@ pub unsafe fn fmi2GetReal<M: CoSimModel>(
 ) -> fmi2Status {
     // SAFETY: forwarded arrays.
     unsafe {
-        get_values::<M, _>(c, "fmi2GetReal", vr, nvr, value, REAL, |_, v| {
-            v.into_iter()
-                .map(|x| if let Value::Real(r) = x { r } else { f64::NAN })
-                .collect()
+        get_values::<M, _>(c, "fmi2GetReal", vr, nvr, value, REAL, |x| {
+            if let Value::Real(r) = x { r } else { f64::NAN }
         })
     }
 }
@@ -306,10 +307,8 @@ pub unsafe fn fmi2GetInteger<M: CoSimModel>(
 ) -> fmi2Status {
     // SAFETY: forwarded arrays.
     unsafe {
-        get_values::<M, _>(c, "fmi2GetInteger", vr, nvr, value, INTEGER, |_, v| {
-            v.into_iter()
-                .map(|x| if let Value::Integer(i) = x { i } else { 0 })
-                .collect()
+        get_values::<M, _>(c, "fmi2GetInteger", vr, nvr, value, INTEGER, |x| {
+            if let Value::Integer(i) = x { i } else { 0 }
         })
     }
 }
@@ -322,10 +321,8 @@ pub unsafe fn fmi2GetBoolean<M: CoSimModel>(
 ) -> fmi2Status {
     // SAFETY: forwarded arrays.
     unsafe {
-        get_values::<M, _>(c, "fmi2GetBoolean", vr, nvr, value, BOOLEAN, |_, v| {
-            v.into_iter()
-                .map(|x| c_int::from(matches!(x, Value::Boolean(true))))
-                .collect()
+        get_values::<M, _>(c, "fmi2GetBoolean", vr, nvr, value, BOOLEAN, |x| {
+            c_int::from(matches!(x, Value::Boolean(true)))
         })
     }
 }
@@ -338,21 +335,22 @@ pub unsafe fn fmi2GetString<M: CoSimModel>(
 ) -> fmi2Status {
     // SAFETY: forwarded arrays.
     unsafe {
-        get_values::<M, _>(c, "fmi2GetString", vr, nvr, value, STRING, |inst, v| {
-            let texts = v
-                .into_iter()
-                .map(|x| {
-                    if let Value::String(s) = x {
-                        s
-                    } else {
-                        String::new()
-                    }
+        with::<M>(c, "fmi2GetString", |inst| {
+            let (Some(vrs), Some(dst)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
+                return Err(null_arg(inst, "fmi2GetString", "vr or value"));
+            };
+            let mut texts = Vec::with_capacity(nvr);
+            inst.get("fmi2GetString", vrs, STRING, |x| {
+                texts.push(if let Value::String(s) = x {
+                    s
+                } else {
+                    String::new()
                 })
-                .collect();
-            inst.keep_strings(texts)
-                .iter()
-                .map(|s| s.as_ptr())
-                .collect()
+            })?;
+            for (d, s) in dst.iter_mut().zip(inst.keep_strings(texts)) {
+                *d = s.as_ptr();
+            }
+            Ok(())
         })
     }
 }

@@ -616,15 +616,16 @@ impl<M: CoSimModel> Instance<M> {
         }
     }
 
-    /// Reads the variables `vrs` of the given types.
+    /// Reads the variables `vrs` of the given types, handing each value to `put` in order
+    /// (up to the first that is refused).
     pub fn get(
         &mut self,
         func: &str,
         vrs: &[fmi2ValueReference],
         types: &[VarType],
-    ) -> CallResult<Vec<Value>> {
+        mut put: impl FnMut(Value),
+    ) -> CallResult {
         self.require(func, masks::GET)?;
-        let mut out = Vec::with_capacity(vrs.len());
         for &vr in vrs {
             let v = self.lookup(func, vr)?;
             self.check_type(func, v, types)?;
@@ -632,11 +633,11 @@ impl<M: CoSimModel> Instance<M> {
                 Ok(Value::Real(x)) if !x.is_finite() => {
                     return Err(self.error(func, not_finite(v, "", x)));
                 }
-                Ok(x) => out.push(x),
+                Ok(x) => put(x),
                 Err(e) => return Err(self.error(func, e)),
             }
         }
-        Ok(out)
+        Ok(())
     }
 
     /// Keeps strings returned by fmi2GetString alive until the next call.
@@ -648,17 +649,21 @@ impl<M: CoSimModel> Instance<M> {
         &self.strings
     }
 
-    /// Sets the variables `vrs` (all checked before any is set).
+    /// Sets the variables `vrs` to `value(i)` (all checked before any is set; `value` is
+    /// called twice per variable, for the check and for the set, so nothing is collected;
+    /// None: the i-th value is a NULL pointer, refused).
     pub fn set(
         &mut self,
         func: &str,
         vrs: &[fmi2ValueReference],
-        values: Vec<Value>,
+        value: impl Fn(usize) -> Option<Value>,
         types: &[VarType],
     ) -> CallResult {
         self.require(func, masks::SET)?;
-        let mut vars = Vec::with_capacity(vrs.len());
-        for (&vr, value) in vrs.iter().zip(&values) {
+        for (i, &vr) in vrs.iter().enumerate() {
+            let Some(value) = &value(i) else {
+                return Err(self.error(func, "argument value[i] is NULL".to_string()));
+            };
             let v = self.lookup(func, vr)?;
             self.check_type(func, v, types)?;
             self.check_settable(func, v)?;
@@ -700,9 +705,12 @@ impl<M: CoSimModel> Instance<M> {
                     ),
                 ));
             }
-            vars.push(v);
         }
-        for (v, value) in vars.into_iter().zip(values) {
+        for (i, &vr) in vrs.iter().enumerate() {
+            // Both were had in the check above.
+            let (Ok(v), Some(value)) = (self.lookup(func, vr), value(i)) else {
+                return Err(self.fail(func, format!("value reference {vr}: lost after its check")));
+            };
             if let Err(e) = self.model.set(v, value) {
                 return Err(self.fail(func, e));
             }

@@ -74,12 +74,12 @@ pub fn with_instance<M: CoSimModel, R>(
     func: &str,
     f: impl FnOnce(&mut Instance<M>) -> R,
 ) -> Result<R, Refusal> {
-    let (cell, callbacks, name) = {
+    let cell = {
         let g = live();
         let Some(e) = g.as_ref().and_then(|m| m.get(&(c as usize))) else {
             return Err(Refusal::Unknown);
         };
-        (e.instance.clone(), e.callbacks, e.name.clone())
+        e.instance.clone()
     };
     let Ok(cell) = cell.downcast::<Mutex<Instance<M>>>() else {
         return Err(Refusal::Unknown);
@@ -88,16 +88,24 @@ pub fn with_instance<M: CoSimModel, R>(
         Ok(g) => g,
         Err(TryLockError::Poisoned(p)) => p.into_inner(),
         Err(TryLockError::WouldBlock) => {
-            log_with(
-                &callbacks,
-                &name,
-                FMI2_ERROR,
-                Category::Error,
-                &format!(
-                    "{func}: refused: another call on this instance is running (one instance \
-                     used from two threads at once, or a call from inside the logger callback)"
-                ),
-            );
+            // The logger and name from the registry again (only on this path).
+            let logger = live()
+                .as_ref()
+                .and_then(|m| m.get(&(c as usize)))
+                .map(|e| (e.callbacks, e.name.clone()));
+            if let Some((callbacks, name)) = logger {
+                log_with(
+                    &callbacks,
+                    &name,
+                    FMI2_ERROR,
+                    Category::Error,
+                    &format!(
+                        "{func}: refused: another call on this instance is running (one \
+                         instance used from two threads at once, or a call from inside the \
+                         logger callback)"
+                    ),
+                );
+            }
             return Err(Refusal::Busy);
         }
     };

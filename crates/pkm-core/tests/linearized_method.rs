@@ -172,3 +172,41 @@ fn step_size_changes_and_input_derivatives() {
         "{foh} {zoh} {fine}"
     );
 }
+
+#[test]
+fn setting_the_held_inputs_again_still_drops_a_derivative_and_keeps_the_sign_of_zero() {
+    let load = Loads {
+        f_tool: [1.0, 0.0, 2.0],
+        ..Loads::default()
+    };
+    let ramp = Loads {
+        f_tool: [0.0, 500.0, 0.0],
+        ..Loads::default()
+    };
+    let run = |calls: &dyn Fn(&mut Simulator)| {
+        let mut sim = Simulator::new(model(), linearized(), 0.0).unwrap();
+        sim.set_inputs(load).unwrap();
+        sim.step(0.0, 1e-4).unwrap();
+        calls(&mut sim);
+        sim.step(1e-4, 1e-4).unwrap();
+        sim.outputs().unwrap().tool_dr
+    };
+    let held = run(&|_| {});
+    let again = run(&|s| {
+        s.set_input_derivatives(ramp).unwrap();
+        s.set_inputs(load).unwrap();
+    });
+    let ramped = run(&|s| {
+        s.set_inputs(load).unwrap();
+        s.set_input_derivatives(ramp).unwrap();
+    });
+    assert_eq!(again, held);
+    assert_ne!(ramped, held);
+    let mut sim = Simulator::new(model(), linearized(), 0.0).unwrap();
+    let minus = Loads {
+        f_d: [-0.0, 0.0, 0.0],
+        ..Loads::default()
+    };
+    sim.set_inputs(minus).unwrap();
+    assert!(sim.inputs().f_d[0].is_sign_negative());
+}

@@ -314,6 +314,11 @@ pub struct Simulator {
     radau_backup: RadauMemory,
 }
 
+/// Whether two loads are the same to the bit (a −0 is not a +0).
+fn same_bits(a: &Loads, b: &Loads) -> bool {
+    a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)
+}
+
 impl Simulator {
     /// A simulator at t = `t0`, at q0 with the links undeformed or at their static
     /// deflection (`params.static_equilibrium`), at rest.
@@ -557,6 +562,14 @@ impl Simulator {
 
     /// Sets the input values (at the current time); derivatives are reset to zero.
     pub fn set_inputs(&mut self, loads: Loads) -> Result<()> {
+        // The values it holds already (checked when they were set), bit for bit, with no
+        // derivative: nothing to do.
+        if same_bits(&loads, &self.inputs.value)
+            && same_bits(&self.inputs.derivative, &Loads::default())
+            && self.inputs.t_ref == self.state.t
+        {
+            return Ok(());
+        }
         loads.validate()?;
         self.inputs = InputSignal {
             value: loads,
@@ -568,6 +581,9 @@ impl Simulator {
 
     /// Sets the first derivatives of the inputs for the next step.
     pub fn set_input_derivatives(&mut self, derivative: Loads) -> Result<()> {
+        if same_bits(&derivative, &self.inputs.derivative) && self.inputs.t_ref == self.state.t {
+            return Ok(());
+        }
         derivative.validate()?;
         self.inputs.derivative = derivative;
         self.inputs.t_ref = self.state.t;
