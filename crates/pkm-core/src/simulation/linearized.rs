@@ -562,10 +562,14 @@ impl LinearizedStepper {
     pub fn needs_refresh(&self, y: &[f64], cdim: usize) -> bool {
         match &self.lin {
             None => true,
-            Some(l) => y[..cdim]
-                .iter()
-                .zip(&l.y[..cdim])
-                .any(|(a, b)| (a - b).abs() > self.options.refresh_distance),
+            // Without an early exit (the loop vectorises).
+            Some(l) => {
+                let d = self.options.refresh_distance;
+                y[..cdim]
+                    .iter()
+                    .zip(&l.y[..cdim])
+                    .fold(false, |moved, (a, b)| moved | ((a - b).abs() > d))
+            }
         }
     }
 
@@ -598,9 +602,9 @@ impl LinearizedStepper {
         // z_{k+1} = Φ z_k + Γ₁ g + Γ₂ ġ with g = (w, 1), ġ = (ẇ, 0); one scratch holds
         // z_{k+1}, z_k, g and ġ.
         let mut scratch = std::mem::take(&mut self.scratch);
-        scratch.clear();
         scratch.resize(2 * n + 2 * (m + 1), 0.0);
         let (next, rest) = scratch.split_at_mut(n);
+        next.fill(0.0);
         let (z, rest) = rest.split_at_mut(n);
         let (g, g_dot) = rest.split_at_mut(m + 1);
         z.iter_mut()
@@ -609,12 +613,13 @@ impl LinearizedStepper {
         g[..m].copy_from_slice(w);
         g[m] = 1.0;
         g_dot[..m].copy_from_slice(w_dot);
+        g_dot[m] = 0.0;
         dense::add_matrix_vectors(next, &[(&p.phi, z), (&p.gamma1, g), (&p.gamma2, g_dot)]);
         for ((yi, zi), ys) in y.iter_mut().zip(next.iter()).zip(&lin.y) {
             *yi = ys + zi;
         }
         self.scratch = scratch;
-        if y.iter().any(|v| !v.is_finite()) {
+        if !all_finite(y) {
             return Err(Error::Integrator("linearized: non-finite state".into()));
         }
         self.stats.steps += 1;
@@ -759,6 +764,13 @@ impl LinearizedStepper {
             DMatrix::from_column_slice(n, n, &l.a)
         })
     }
+}
+
+/// Whether every value is finite (no early exit: the loop vectorises).
+fn all_finite(v: &[f64]) -> bool {
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    v.iter()
+        .fold(true, |ok, x| ok & (x.to_bits() & EXPONENT != EXPONENT))
 }
 
 /// Largest 1-norm of A·h whose exponential is computed: scaling and squaring takes
