@@ -662,7 +662,7 @@ impl<M: CoSimModel> Instance<M> {
         self.require(func, masks::SET)?;
         for (i, &vr) in vrs.iter().enumerate() {
             let Some(value) = &value(i) else {
-                return Err(self.error(func, "argument value[i] is NULL".to_string()));
+                return Err(self.error(func, "argument value[i] is NULL"));
             };
             let v = self.lookup(func, vr)?;
             self.check_type(func, v, types)?;

@@ -1102,3 +1102,52 @@ fn a_value_that_is_not_finite_is_refused_where_it_is_handed_out() {
     assert_eq!(unsafe { c::fmi2GetReal(f.c, &VX, 1, &mut x) }, FMI2_OK);
     assert_eq!(x, 1.0);
 }
+
+/// The getters buffer the values: a refused call writes nothing into the caller's array,
+/// also beyond the 16 values buffered on the stack; a refused set changes no value.
+#[test]
+fn a_refused_get_writes_nothing_and_a_refused_set_changes_nothing() {
+    let f = Fmu::in_mode(Mode::StepComplete);
+    for n in [2usize, 20] {
+        let mut vrs = vec![VX; n];
+        let mut out = vec![-7.0; n];
+        // SAFETY: arrays of n.
+        let s = unsafe { c::fmi2GetReal(f.c, vrs.as_ptr(), n, out.as_mut_ptr()) };
+        assert_eq!(s, FMI2_OK);
+        assert!(out.iter().all(|&x| x == out[0] && x != -7.0), "{out:?}");
+        vrs[n - 1] = 99;
+        out.fill(-7.0);
+        // SAFETY: arrays of n.
+        let s = unsafe { c::fmi2GetReal(f.c, vrs.as_ptr(), n, out.as_mut_ptr()) };
+        assert_eq!(s, FMI2_ERROR);
+        assert!(out.iter().all(|&x| x == -7.0), "{out:?}");
+    }
+    let get_u = || {
+        let mut u = f64::NAN;
+        // SAFETY: arrays of one.
+        assert_eq!(unsafe { c::fmi2GetReal(f.c, &VU, 1, &mut u) }, FMI2_OK);
+        u
+    };
+    let u0 = get_u();
+    // SAFETY: arrays of two.
+    let s = unsafe { c::fmi2SetReal(f.c, [VU, VU].as_ptr(), 2, [u0 + 2.0, f64::NAN].as_ptr()) };
+    assert_eq!(s, FMI2_ERROR);
+    assert_eq!(get_u(), u0);
+    // SAFETY: arrays of two.
+    let s = unsafe { c::fmi2SetReal(f.c, [VU, VU].as_ptr(), 2, [u0 + 2.0, u0 + 3.0].as_ptr()) };
+    assert_eq!(s, FMI2_OK);
+    assert_eq!(get_u(), u0 + 3.0, "set in order");
+    let mut label: [fmi2String; 2] = [std::ptr::null(); 2];
+    // SAFETY: arrays of two.
+    let s = unsafe { c::fmi2GetString(f.c, [VLABEL, 99].as_ptr(), 2, label.as_mut_ptr()) };
+    assert_eq!(s, FMI2_ERROR);
+    assert!(label.iter().all(|p| p.is_null()));
+    // SAFETY: arrays of one; the string lives until the next call.
+    let s = unsafe { c::fmi2GetString(f.c, &VLABEL, 1, label.as_mut_ptr()) };
+    assert_eq!(s, FMI2_OK);
+    // SAFETY: a NUL-terminated string of the instance.
+    assert_eq!(
+        unsafe { std::ffi::CStr::from_ptr(label[0]) }.to_str(),
+        Ok("decay")
+    );
+}
