@@ -316,7 +316,11 @@ pub struct Simulator {
 
 /// Whether two loads are the same to the bit (a −0 is not a +0).
 fn same_bits(a: &Loads, b: &Loads) -> bool {
-    a.to_array().map(f64::to_bits) == b.to_array().map(f64::to_bits)
+    let (x, y) = (a.to_array(), b.to_array());
+    x.iter()
+        .zip(&y)
+        .fold(0, |differ, (p, q)| differ | (p.to_bits() ^ q.to_bits()))
+        == 0
 }
 
 impl Simulator {
