@@ -124,6 +124,11 @@ pub struct PkmFlex {
     events: Vec<String>,
     /// Statistics of the last step (for logAll).
     last_stats: StepStats,
+    /// The simulator holds `core.inputs` as its inputs and command at its current time,
+    /// without derivatives: true after a successful `do_step` until any other call that
+    /// may change the inputs, the derivatives or the simulator (each sets it false), so
+    /// that handing them over again, which would change nothing, can be left out.
+    handed: bool,
 }
 
 /// The items of the Integer-coded choices, value k + 1 for item k, as the descriptions in
@@ -436,6 +441,7 @@ impl PkmFlex {
     /// Builds model and simulator for the current configuration (if not built yet).
     fn built(&mut self) -> Result<&mut Built, String> {
         if self.built.is_none() {
+            self.handed = false;
             self.built = Some(build(self.core.key())?);
             self.core.outputs = None;
         }
@@ -444,6 +450,7 @@ impl PkmFlex {
 
     /// The simulator.
     pub fn simulator(&mut self) -> Result<&mut Simulator, String> {
+        self.handed = false;
         Ok(&mut self.built()?.sim)
     }
 
@@ -472,10 +479,13 @@ impl PkmFlex {
     /// The outputs at the current time and inputs (computed once per change).
     fn current_outputs(&mut self) -> Result<&Outputs, String> {
         if self.core.outputs.is_none() {
+            let handed = self.handed;
             let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
             let sim = &mut self.built()?.sim;
-            sim.set_inputs(l).map_err(msg)?;
-            sim.set_command(c).map_err(msg)?;
+            if !handed {
+                sim.set_inputs(l).map_err(msg)?;
+                sim.set_command(c).map_err(msg)?;
+            }
             self.core.outputs = Some(sim.outputs().map_err(msg)?);
         }
         self.core
@@ -542,6 +552,7 @@ impl CoSimModel for PkmFlex {
             warnings: Vec::new(),
             events: Vec::new(),
             last_stats: StepStats::default(),
+            handed: false,
         }
     }
 
@@ -569,6 +580,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set(&mut self, v: &Variable, value: Value) -> Result<(), String> {
+        self.handed = false;
         if v.causality == Causality::Input {
             Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
             self.core.outputs = None;
@@ -585,11 +597,13 @@ impl CoSimModel for PkmFlex {
 
     fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
         let k = input_index(v.var).ok_or_else(|| format!("{} is not an input", v.name))?;
+        self.handed = false;
         self.core.derivatives[k] = value;
         Ok(())
     }
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, _stop: Option<f64>) {
+        self.handed = false;
         self.core.tolerance = tolerance;
         self.core.start = start;
         self.built = None;
@@ -597,6 +611,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn exit_initialization(&mut self) -> Result<String, String> {
+        self.handed = false;
         let b = self.built()?;
         let m = b.sim.model();
         let o = b.sim.options();
@@ -632,13 +647,17 @@ impl CoSimModel for PkmFlex {
                 }
             }
         }
-        let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
-        let (c, cd) = (command(&self.core.inputs), command(&self.core.derivatives));
+        // After a step with nothing set since (`handed`), the four calls below would return
+        // at once on the values the simulator holds: left out.
+        let (i, di) = (&self.core.inputs, &self.core.derivatives);
+        let handover = (!self.handed).then(|| (loads(i), loads(di), command(i), command(di)));
         let sim = self.simulator()?;
-        sim.set_inputs(l).map_err(msg)?;
-        sim.set_input_derivatives(d).map_err(msg)?;
-        sim.set_command(c).map_err(msg)?;
-        sim.set_command_derivatives(cd).map_err(msg)?;
+        if let Some((l, d, c, cd)) = handover {
+            sim.set_inputs(l).map_err(msg)?;
+            sim.set_input_derivatives(d).map_err(msg)?;
+            sim.set_command(c).map_err(msg)?;
+            sim.set_command_derivatives(cd).map_err(msg)?;
+        }
         let stats: StepStats = sim.step(t, h).map_err(msg)?;
         let warnings = sim.take_warnings();
         let events = sim.take_events();
@@ -651,6 +670,7 @@ impl CoSimModel for PkmFlex {
         self.warnings = warnings;
         self.events = events;
         self.last_stats = stats;
+        self.handed = true;
         Ok(())
     }
 
@@ -682,6 +702,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set_state(&mut self, s: &PkmState) -> Result<(), String> {
+        self.handed = false;
         let key = s.core.key();
         let mut built = self.built.take().filter(|b| b.key == key);
         if let Some(snap) = &s.snapshot {
