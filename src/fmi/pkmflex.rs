@@ -124,11 +124,13 @@ pub struct PkmFlex {
     events: Vec<String>,
     /// Statistics of the last step (for logAll).
     last_stats: StepStats,
-    /// The simulator holds `core.inputs` as its inputs and command at its current time,
+    /// The simulator holds the loads of `core.inputs` as its inputs at its current time,
     /// without derivatives: true after a successful `do_step` until any other call that
-    /// may change the inputs, the derivatives or the simulator (each sets it false), so
-    /// that handing them over again, which would change nothing, can be left out.
-    handed: bool,
+    /// may change them, their derivatives or the simulator (each sets it false), so that
+    /// handing them over again, which would change nothing, can be left out.
+    loads_handed: bool,
+    /// The same for the command of `core.inputs` (`tool.r_cmd`, `q_cmd.*`).
+    command_handed: bool,
 }
 
 /// The items of the Integer-coded choices, value k + 1 for item k, as the descriptions in
@@ -441,7 +443,8 @@ impl PkmFlex {
     /// Builds model and simulator for the current configuration (if not built yet).
     fn built(&mut self) -> Result<&mut Built, String> {
         if self.built.is_none() {
-            self.handed = false;
+            self.loads_handed = false;
+            self.command_handed = false;
             self.built = Some(build(self.core.key())?);
             self.core.outputs = None;
         }
@@ -450,7 +453,8 @@ impl PkmFlex {
 
     /// The simulator.
     pub fn simulator(&mut self) -> Result<&mut Simulator, String> {
-        self.handed = false;
+        self.loads_handed = false;
+        self.command_handed = false;
         Ok(&mut self.built()?.sim)
     }
 
@@ -476,14 +480,30 @@ impl PkmFlex {
             .map_err(msg)
     }
 
+    /// The input `var` (or its derivative) is set: its part of the inputs is no longer the
+    /// simulator's.
+    fn not_handed(&mut self, var: Var) {
+        match input_index(var) {
+            Some(k) if k < COMMAND => self.loads_handed = false,
+            Some(_) => self.command_handed = false,
+            None => {
+                self.loads_handed = false;
+                self.command_handed = false;
+            }
+        }
+    }
+
     /// The outputs at the current time and inputs (computed once per change).
     fn current_outputs(&mut self) -> Result<&Outputs, String> {
         if self.core.outputs.is_none() {
-            let handed = self.handed;
-            let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
+            let i = &self.core.inputs;
+            let l = (!self.loads_handed).then(|| loads(i));
+            let c = (!self.command_handed).then(|| command(i));
             let sim = &mut self.built()?.sim;
-            if !handed {
+            if let Some(l) = l {
                 sim.set_inputs(l).map_err(msg)?;
+            }
+            if let Some(c) = c {
                 sim.set_command(c).map_err(msg)?;
             }
             self.core.outputs = Some(sim.outputs().map_err(msg)?);
@@ -552,7 +572,8 @@ impl CoSimModel for PkmFlex {
             warnings: Vec::new(),
             events: Vec::new(),
             last_stats: StepStats::default(),
-            handed: false,
+            loads_handed: false,
+            command_handed: false,
         }
     }
 
@@ -580,12 +601,14 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set(&mut self, v: &Variable, value: Value) -> Result<(), String> {
-        self.handed = false;
         if v.causality == Causality::Input {
+            self.not_handed(v.var);
             Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
             self.core.outputs = None;
             return Ok(());
         }
+        self.loads_handed = false;
+        self.command_handed = false;
         let before = self.core.config.clone();
         Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
         if self.core.config != before {
@@ -597,13 +620,14 @@ impl CoSimModel for PkmFlex {
 
     fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
         let k = input_index(v.var).ok_or_else(|| format!("{} is not an input", v.name))?;
-        self.handed = false;
+        self.not_handed(v.var);
         self.core.derivatives[k] = value;
         Ok(())
     }
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, _stop: Option<f64>) {
-        self.handed = false;
+        self.loads_handed = false;
+        self.command_handed = false;
         self.core.tolerance = tolerance;
         self.core.start = start;
         self.built = None;
@@ -611,7 +635,8 @@ impl CoSimModel for PkmFlex {
     }
 
     fn exit_initialization(&mut self) -> Result<String, String> {
-        self.handed = false;
+        self.loads_handed = false;
+        self.command_handed = false;
         let b = self.built()?;
         let m = b.sim.model();
         let o = b.sim.options();
@@ -647,14 +672,17 @@ impl CoSimModel for PkmFlex {
                 }
             }
         }
-        // After a step with nothing set since (`handed`), the four calls below would return
-        // at once on the values the simulator holds: left out.
+        // After a step with nothing of them set since (`loads_handed`, `command_handed`),
+        // the calls below would return at once on the values the simulator holds: left out.
         let (i, di) = (&self.core.inputs, &self.core.derivatives);
-        let handover = (!self.handed).then(|| (loads(i), loads(di), command(i), command(di)));
+        let l = (!self.loads_handed).then(|| (loads(i), loads(di)));
+        let c = (!self.command_handed).then(|| (command(i), command(di)));
         let sim = self.simulator()?;
-        if let Some((l, d, c, cd)) = handover {
+        if let Some((l, d)) = l {
             sim.set_inputs(l).map_err(msg)?;
             sim.set_input_derivatives(d).map_err(msg)?;
+        }
+        if let Some((c, cd)) = c {
             sim.set_command(c).map_err(msg)?;
             sim.set_command_derivatives(cd).map_err(msg)?;
         }
@@ -670,7 +698,8 @@ impl CoSimModel for PkmFlex {
         self.warnings = warnings;
         self.events = events;
         self.last_stats = stats;
-        self.handed = true;
+        self.loads_handed = true;
+        self.command_handed = true;
         Ok(())
     }
 
@@ -702,7 +731,8 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set_state(&mut self, s: &PkmState) -> Result<(), String> {
-        self.handed = false;
+        self.loads_handed = false;
+        self.command_handed = false;
         let key = s.core.key();
         let mut built = self.built.take().filter(|b| b.key == key);
         if let Some(snap) = &s.snapshot {
