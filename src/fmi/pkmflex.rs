@@ -499,14 +499,20 @@ impl PkmFlex {
             let i = &self.core.inputs;
             let l = (!self.loads_handed).then(|| loads(i));
             let c = (!self.command_handed).then(|| command(i));
-            let sim = &mut self.built()?.sim;
+            self.built()?;
+            let sim = &mut self.built.as_mut().expect("built").sim;
             if let Some(l) = l {
                 sim.set_inputs(l).map_err(msg)?;
             }
             if let Some(c) = c {
                 sim.set_command(c).map_err(msg)?;
             }
-            self.core.outputs = Some(sim.outputs().map_err(msg)?);
+            // Computed in place, not copied.
+            let out = &mut self.core.outputs;
+            if let Err(e) = sim.outputs_into(out.get_or_insert_with(Outputs::default)) {
+                *out = None;
+                return Err(msg(e));
+            }
         }
         self.core
             .outputs

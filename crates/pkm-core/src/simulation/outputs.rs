@@ -107,12 +107,29 @@ impl Outputs {
     /// Outputs from the kinematic values (the first [`KINEMATIC_OUTPUTS`] of
     /// [`Outputs::to_array`]) and the kinetic and potential energies.
     pub fn from_kinematic(v: &[f64], kinetic: f64, potential: f64) -> Outputs {
-        let mut a = [0.0; OUTPUT_VALUES];
-        a[..KINEMATIC_OUTPUTS].copy_from_slice(&v[..KINEMATIC_OUTPUTS]);
-        a[KINEMATIC_OUTPUTS] = kinetic + potential;
-        a[KINEMATIC_OUTPUTS + 1] = kinetic;
-        a[KINEMATIC_OUTPUTS + 2] = potential;
-        Outputs::from_array(&a)
+        let mut o = Outputs::default();
+        o.set_kinematic(v, kinetic, potential);
+        o
+    }
+
+    /// [`Outputs::from_kinematic`] written in place (no copy of the whole).
+    pub fn set_kinematic(&mut self, v: &[f64], kinetic: f64, potential: f64) {
+        let v: &[f64; KINEMATIC_OUTPUTS] = v[..KINEMATIC_OUTPUTS].try_into().expect("length");
+        let g = |k: usize| [v[3 * k], v[3 * k + 1], v[3 * k + 2]];
+        self.tool_r = g(0);
+        self.tool_dr = g(1);
+        self.tool_v = g(2);
+        self.tool_a = g(3);
+        self.theta = g(4);
+        self.d = g(5);
+        self.theta_dot = g(6);
+        self.d_dot = g(7);
+        self.phi = g(8);
+        self.platform_r = g(9);
+        self.platform_angles = g(10);
+        self.energy_total = kinetic + potential;
+        self.energy_kinetic = kinetic;
+        self.energy_potential = potential;
     }
 
     /// Outputs at (q, u) with the solved dependent state of the flexible and the rigid

@@ -989,6 +989,13 @@ impl Simulator {
     /// All outputs of FMU.md at the current time (with the linearized method: its
     /// affine output map and quadratic energies).
     pub fn outputs(&mut self) -> Result<Outputs> {
+        let mut out = Outputs::default();
+        self.outputs_into(&mut out)?;
+        Ok(out)
+    }
+
+    /// [`Simulator::outputs`] written into `out` (unchanged on an error).
+    pub fn outputs_into(&mut self, out: &mut Outputs) -> Result<()> {
         let t = self.state.t;
         let w = self.plant_inputs(t)?;
         if let Some(lin) = &self.linear {
@@ -1000,7 +1007,8 @@ impl Simulator {
             let q = &mut q[..n];
             self.model.configuration_from_state(&self.state.y[..n], q);
             let (ke, pe) = lin.energy.energies(q, &self.state.y[n..]);
-            return Ok(Outputs::from_kinematic(&v, ke, pe));
+            out.set_kinematic(&v, ke, pe);
+            return Ok(());
         }
         let (q, u) = self.coordinates();
         let n = self.model.dofs();
@@ -1017,7 +1025,8 @@ impl Simulator {
             &mut u_dot,
         )?;
         let rigid = self.model.rigid_pose(&q, &mut self.ws)?;
-        Outputs::compute(&self.model, &q, &u, &self.dep, &rigid, &motion, &self.ws)
+        *out = Outputs::compute(&self.model, &q, &u, &self.dep, &rigid, &motion, &self.ws)?;
+        Ok(())
     }
 
     /// A snapshot of everything that influences the future.
