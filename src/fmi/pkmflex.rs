@@ -124,6 +124,13 @@ pub struct PkmFlex {
     events: Vec<String>,
     /// Statistics of the last step (for logAll).
     last_stats: StepStats,
+    /// The simulator holds the loads of `core.inputs` as its inputs at its current time,
+    /// without derivatives: true after a successful `do_step` until any other call that
+    /// may change them, their derivatives or the simulator (each sets it false), so that
+    /// handing them over again, which would change nothing, can be left out.
+    loads_handed: bool,
+    /// The same for the command of `core.inputs` (`tool.r_cmd`, `q_cmd.*`).
+    command_handed: bool,
 }
 
 /// The items of the Integer-coded choices, value k + 1 for item k, as the descriptions in
@@ -436,6 +443,8 @@ impl PkmFlex {
     /// Builds model and simulator for the current configuration (if not built yet).
     fn built(&mut self) -> Result<&mut Built, String> {
         if self.built.is_none() {
+            self.loads_handed = false;
+            self.command_handed = false;
             self.built = Some(build(self.core.key())?);
             self.core.outputs = None;
         }
@@ -444,6 +453,8 @@ impl PkmFlex {
 
     /// The simulator.
     pub fn simulator(&mut self) -> Result<&mut Simulator, String> {
+        self.loads_handed = false;
+        self.command_handed = false;
         Ok(&mut self.built()?.sim)
     }
 
@@ -469,14 +480,39 @@ impl PkmFlex {
             .map_err(msg)
     }
 
+    /// The input `var` (or its derivative) is set: its part of the inputs is no longer the
+    /// simulator's.
+    fn not_handed(&mut self, var: Var) {
+        match input_index(var) {
+            Some(k) if k < COMMAND => self.loads_handed = false,
+            Some(_) => self.command_handed = false,
+            None => {
+                self.loads_handed = false;
+                self.command_handed = false;
+            }
+        }
+    }
+
     /// The outputs at the current time and inputs (computed once per change).
     fn current_outputs(&mut self) -> Result<&Outputs, String> {
         if self.core.outputs.is_none() {
-            let (l, c) = (loads(&self.core.inputs), command(&self.core.inputs));
-            let sim = &mut self.built()?.sim;
-            sim.set_inputs(l).map_err(msg)?;
-            sim.set_command(c).map_err(msg)?;
-            self.core.outputs = Some(sim.outputs().map_err(msg)?);
+            let i = &self.core.inputs;
+            let l = (!self.loads_handed).then(|| loads(i));
+            let c = (!self.command_handed).then(|| command(i));
+            self.built()?;
+            let sim = &mut self.built.as_mut().expect("built").sim;
+            if let Some(l) = l {
+                sim.set_inputs(l).map_err(msg)?;
+            }
+            if let Some(c) = c {
+                sim.set_command(c).map_err(msg)?;
+            }
+            // Computed in place, not copied.
+            let out = &mut self.core.outputs;
+            if let Err(e) = sim.outputs_into(out.get_or_insert_with(Outputs::default)) {
+                *out = None;
+                return Err(msg(e));
+            }
         }
         self.core
             .outputs
@@ -542,6 +578,8 @@ impl CoSimModel for PkmFlex {
             warnings: Vec::new(),
             events: Vec::new(),
             last_stats: StepStats::default(),
+            loads_handed: false,
+            command_handed: false,
         }
     }
 
@@ -570,10 +608,13 @@ impl CoSimModel for PkmFlex {
 
     fn set(&mut self, v: &Variable, value: Value) -> Result<(), String> {
         if v.causality == Causality::Input {
+            self.not_handed(v.var);
             Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
             self.core.outputs = None;
             return Ok(());
         }
+        self.loads_handed = false;
+        self.command_handed = false;
         let before = self.core.config.clone();
         Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
         if self.core.config != before {
@@ -585,11 +626,14 @@ impl CoSimModel for PkmFlex {
 
     fn set_input_derivative(&mut self, v: &Variable, value: f64) -> Result<(), String> {
         let k = input_index(v.var).ok_or_else(|| format!("{} is not an input", v.name))?;
+        self.not_handed(v.var);
         self.core.derivatives[k] = value;
         Ok(())
     }
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, _stop: Option<f64>) {
+        self.loads_handed = false;
+        self.command_handed = false;
         self.core.tolerance = tolerance;
         self.core.start = start;
         self.built = None;
@@ -597,6 +641,8 @@ impl CoSimModel for PkmFlex {
     }
 
     fn exit_initialization(&mut self) -> Result<String, String> {
+        self.loads_handed = false;
+        self.command_handed = false;
         let b = self.built()?;
         let m = b.sim.model();
         let o = b.sim.options();
@@ -632,13 +678,20 @@ impl CoSimModel for PkmFlex {
                 }
             }
         }
-        let (l, d) = (loads(&self.core.inputs), loads(&self.core.derivatives));
-        let (c, cd) = (command(&self.core.inputs), command(&self.core.derivatives));
+        // After a step with nothing of them set since (`loads_handed`, `command_handed`),
+        // the calls below would return at once on the values the simulator holds: left out.
+        let (i, di) = (&self.core.inputs, &self.core.derivatives);
+        let l = (!self.loads_handed).then(|| (loads(i), loads(di)));
+        let c = (!self.command_handed).then(|| (command(i), command(di)));
         let sim = self.simulator()?;
-        sim.set_inputs(l).map_err(msg)?;
-        sim.set_input_derivatives(d).map_err(msg)?;
-        sim.set_command(c).map_err(msg)?;
-        sim.set_command_derivatives(cd).map_err(msg)?;
+        if let Some((l, d)) = l {
+            sim.set_inputs(l).map_err(msg)?;
+            sim.set_input_derivatives(d).map_err(msg)?;
+        }
+        if let Some((c, cd)) = c {
+            sim.set_command(c).map_err(msg)?;
+            sim.set_command_derivatives(cd).map_err(msg)?;
+        }
         let stats: StepStats = sim.step(t, h).map_err(msg)?;
         let warnings = sim.take_warnings();
         let events = sim.take_events();
@@ -651,6 +704,8 @@ impl CoSimModel for PkmFlex {
         self.warnings = warnings;
         self.events = events;
         self.last_stats = stats;
+        self.loads_handed = true;
+        self.command_handed = true;
         Ok(())
     }
 
@@ -682,6 +737,8 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set_state(&mut self, s: &PkmState) -> Result<(), String> {
+        self.loads_handed = false;
+        self.command_handed = false;
         let key = s.core.key();
         let mut built = self.built.take().filter(|b| b.key == key);
         if let Some(snap) = &s.snapshot {
