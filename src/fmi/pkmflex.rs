@@ -443,8 +443,7 @@ impl PkmFlex {
     /// Builds model and simulator for the current configuration (if not built yet).
     fn built(&mut self) -> Result<&mut Built, String> {
         if self.built.is_none() {
-            self.loads_handed = false;
-            self.command_handed = false;
+            self.hand_over_again();
             self.built = Some(build(self.core.key())?);
             self.core.outputs = None;
         }
@@ -453,8 +452,7 @@ impl PkmFlex {
 
     /// The simulator.
     pub fn simulator(&mut self) -> Result<&mut Simulator, String> {
-        self.loads_handed = false;
-        self.command_handed = false;
+        self.hand_over_again();
         Ok(&mut self.built()?.sim)
     }
 
@@ -480,16 +478,19 @@ impl PkmFlex {
             .map_err(msg)
     }
 
+    /// Loads and command are to be handed to the simulator again before its next use.
+    fn hand_over_again(&mut self) {
+        self.loads_handed = false;
+        self.command_handed = false;
+    }
+
     /// The input `var` (or its derivative) is set: its part of the inputs is no longer the
     /// simulator's.
     fn not_handed(&mut self, var: Var) {
         match input_index(var) {
             Some(k) if k < COMMAND => self.loads_handed = false,
             Some(_) => self.command_handed = false,
-            None => {
-                self.loads_handed = false;
-                self.command_handed = false;
-            }
+            None => self.hand_over_again(),
         }
     }
 
@@ -613,8 +614,7 @@ impl CoSimModel for PkmFlex {
             self.core.outputs = None;
             return Ok(());
         }
-        self.loads_handed = false;
-        self.command_handed = false;
+        self.hand_over_again();
         let before = self.core.config.clone();
         Self::write(&mut self.core.config, &mut self.core.inputs, v.var, &value);
         if self.core.config != before {
@@ -632,8 +632,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, _stop: Option<f64>) {
-        self.loads_handed = false;
-        self.command_handed = false;
+        self.hand_over_again();
         self.core.tolerance = tolerance;
         self.core.start = start;
         self.built = None;
@@ -641,8 +640,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn exit_initialization(&mut self) -> Result<String, String> {
-        self.loads_handed = false;
-        self.command_handed = false;
+        self.hand_over_again();
         let b = self.built()?;
         let m = b.sim.model();
         let o = b.sim.options();
@@ -737,8 +735,7 @@ impl CoSimModel for PkmFlex {
     }
 
     fn set_state(&mut self, s: &PkmState) -> Result<(), String> {
-        self.loads_handed = false;
-        self.command_handed = false;
+        self.hand_over_again();
         let key = s.core.key();
         let mut built = self.built.take().filter(|b| b.key == key);
         if let Some(snap) = &s.snapshot {

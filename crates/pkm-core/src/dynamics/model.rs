@@ -24,6 +24,7 @@ use crate::mechanism::lu9::Lu9;
 use crate::mechanism::rotation::skew;
 use crate::mechanism::{ACTUATED, CHAINS, DependentState, Mechanism, d_index, theta_index};
 use crate::numerics::eigen::generalized_symmetric;
+use crate::numerics::same_bits;
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// External loads: the FMU inputs (MODEL.md Sec. 5).
@@ -1113,11 +1114,6 @@ impl ForceKey<'_> {
         su.copy_from_slice(self.u);
         si.copy_from_slice(&self.inputs);
     }
-}
-
-/// a and b hold the same bits (−0 differs from 0, NaN is never stored).
-fn same_bits(a: &[f64], b: &[f64]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
 }
 
 /// Σ x_i y_i with four partial sums (independent additions: the factorization's inner

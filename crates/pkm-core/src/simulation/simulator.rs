@@ -19,6 +19,7 @@ use crate::dynamics::statics::static_deflection;
 use crate::error::{Error, Result, require_field};
 use crate::integrator::{AbsTol, Radau5, RadauMemory, RadauOptions, StepStats};
 use crate::mechanism::{ACTUATED, DependentState};
+use crate::numerics;
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
@@ -316,11 +317,7 @@ pub struct Simulator {
 
 /// Whether two loads are the same to the bit (a −0 is not a +0).
 fn same_bits(a: &Loads, b: &Loads) -> bool {
-    let (x, y) = (a.to_array(), b.to_array());
-    x.iter()
-        .zip(&y)
-        .fold(0, |differ, (p, q)| differ | (p.to_bits() ^ q.to_bits()))
-        == 0
+    numerics::same_bits(&a.to_array(), &b.to_array())
 }
 
 impl Simulator {
