@@ -977,7 +977,10 @@ mod tests {
             }),
             ("linearized.do/dw", |s| {
                 let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();
-                l.stepper.lin.as_mut().unwrap().o_w.push(0.0);
+                let lin = l.stepper.lin.as_mut().unwrap();
+                let mut longer = lin.o_w.to_vec();
+                longer.push(0.0);
+                lin.o_w = longer.into();
             }),
             ("linearized.Φ", |s| {
                 let l = s.snapshot.as_mut().unwrap().linearized.as_mut().unwrap();

@@ -326,6 +326,121 @@ pub fn quadratic_form(a: &[f64], x: &[f64], scratch: &mut [f64]) -> f64 {
     x.iter().zip(ax.iter()).map(|(xi, v)| xi * v).sum()
 }
 
+/// xᵀ A x of a symmetric column-major A from its upper triangle (half the products of
+/// [`quadratic_form`]): Σ_r x_r (a_rr x_r + 2 t_r) with t_r = Σ_{c>r} a_rc x_c summed in
+/// increasing c. The rows go four at a time, each of the four lanes summing its rows, the
+/// lanes added in order, then the rows past the last four; AVX does the four lanes in one
+/// register (no FMA: the same bits without it).
+pub fn symmetric_quadratic_form(a: &[f64], x: &[f64]) -> f64 {
+    assert_eq!(a.len(), x.len() * x.len(), "A must be n × n");
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the processor has AVX (checked just above).
+        return unsafe { symmetric_form_avx(a, x) };
+    }
+    symmetric_form_body::<false>(a, x)
+}
+
+/// [`symmetric_form_body`] with AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn symmetric_form_avx(a: &[f64], x: &[f64]) -> f64 {
+    symmetric_form_body::<true>(a, x)
+}
+
+/// x_r (a_rr x_r + 2 t) of one row.
+#[inline(always)]
+fn row_term(a: &[f64], x: &[f64], r: usize, t: f64) -> f64 {
+    x[r] * (a[r * (x.len() + 1)] * x[r] + 2.0 * t)
+}
+
+/// t_r = Σ_{c>r} a_rc x_c in increasing c.
+#[inline(always)]
+fn upper_row(a: &[f64], x: &[f64], r: usize) -> f64 {
+    let n = x.len();
+    (r + 1..n).fold(0.0, |acc, c| acc + a[r + n * c] * x[c])
+}
+
+/// The sum of [`symmetric_quadratic_form`]. `AVX` only from [`symmetric_form_avx`].
+#[inline(always)]
+fn symmetric_form_body<const AVX: bool>(a: &[f64], x: &[f64]) -> f64 {
+    let n = x.len();
+    let full = n / 4 * 4;
+    let mut lanes = [0.0; 4];
+    // SAFETY: AVX is true only in symmetric_form_avx, called where the processor has AVX;
+    // full ≤ n, a.len() = n² (asserted by the caller).
+    #[cfg(target_arch = "x86_64")]
+    if AVX {
+        lanes = unsafe { lanes_avx(a, x, full) };
+    }
+    if !AVX {
+        for r0 in (0..full).step_by(4) {
+            for (k, lane) in lanes.iter_mut().enumerate() {
+                let r = r0 + k;
+                *lane += row_term(a, x, r, upper_row(a, x, r));
+            }
+        }
+    }
+    let mut sum = ((lanes[0] + lanes[1]) + lanes[2]) + lanes[3];
+    for r in full..n {
+        sum += row_term(a, x, r, upper_row(a, x, r));
+    }
+    sum
+}
+
+/// The four lane sums over the rows 0 … full − 1 in one AVX register: per block of four
+/// rows, t by columns in increasing c (the entries on and below the diagonal of the
+/// block masked to +0, which adds nothing to a sum that starts at +0), then x (d x + 2 t).
+///
+/// # Safety
+/// AVX; A is x.len() × x.len() and full ≤ x.len() a multiple of four.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+#[inline]
+unsafe fn lanes_avx(a: &[f64], x: &[f64], full: usize) -> [f64; 4] {
+    use std::arch::x86_64::*;
+    let n = x.len();
+    let mut out = [0.0; 4];
+    // SAFETY: rows r0..r0 + 4 ≤ full ≤ n of columns c < n lie in A (n² entries); x and
+    // the diagonal are read at indices < n and < n².
+    unsafe {
+        let (pa, px) = (a.as_ptr(), x.as_ptr());
+        let term = |r0: usize, c: usize| {
+            _mm256_mul_pd(
+                _mm256_loadu_pd(pa.add(r0 + n * c)),
+                _mm256_set1_pd(*px.add(c)),
+            )
+        };
+        // Column r0 + j of the diagonal block reaches rows r0 … r0 + j − 1 (lanes < j).
+        let lanes = |j: i64| {
+            _mm256_castsi256_pd(_mm256_set_epi64x(
+                -i64::from(j > 3),
+                -i64::from(j > 2),
+                -i64::from(j > 1),
+                -1,
+            ))
+        };
+        let two = _mm256_set1_pd(2.0);
+        let mut sum = _mm256_setzero_pd();
+        for r0 in (0..full).step_by(4) {
+            let mut t = _mm256_setzero_pd();
+            for j in 1..4 {
+                t = _mm256_add_pd(t, _mm256_and_pd(term(r0, r0 + j), lanes(j as i64)));
+            }
+            for c in r0 + 4..n {
+                t = _mm256_add_pd(t, term(r0, c));
+            }
+            let d = |k: usize| *pa.add((r0 + k) * (n + 1));
+            let dv = _mm256_set_pd(d(3), d(2), d(1), d(0));
+            let xv = _mm256_loadu_pd(px.add(r0));
+            let inner = _mm256_add_pd(_mm256_mul_pd(dv, xv), _mm256_mul_pd(two, t));
+            sum = _mm256_add_pd(sum, _mm256_mul_pd(xv, inner));
+        }
+        _mm256_storeu_pd(out.as_mut_ptr(), sum);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -466,6 +581,39 @@ mod tests {
         let mut y = [10.0, 20.0];
         add_matrix_vector(&mut y, &a, &[1.0, -1.0, 2.0]);
         assert_eq!(y, [15.0, 31.0]);
+    }
+
+    #[test]
+    fn symmetric_quadratic_form_by_hand_against_the_full_form_and_without_avx() {
+        // [[2, 1], [1, 3]] at (1, 2): 2 + 2·2 + 3·4 = 18.
+        assert_eq!(
+            symmetric_quadratic_form(&[2.0, 1.0, 1.0, 3.0], &[1.0, 2.0]),
+            18.0
+        );
+        for n in [1, 3, 4, 5, 8, 9, 18, 23] {
+            let b = values(n * n, 7);
+            // A symmetric A from B + Bᵀ (exactly symmetric).
+            let a: Vec<f64> = (0..n * n).map(|k| b[k] + b[(k % n) * n + k / n]).collect();
+            let x = values(n, 8);
+            let half = symmetric_quadratic_form(&a, &x);
+            let full = quadratic_form(&a, &x, &mut vec![0.0; n]);
+            let scale: f64 = (0..n * n).map(|k| (x[k % n] * a[k] * x[k / n]).abs()).sum();
+            assert!(
+                (half - full).abs() <= 1e-14 * scale,
+                "n = {n}: {half} {full}"
+            );
+            assert_eq!(
+                half,
+                symmetric_form_body::<false>(&a, &x),
+                "n = {n}: baseline path"
+            );
+        }
+        // Only the upper triangle is read: a different lower triangle gives the same bits.
+        let (mut a, x) = (values(81, 9), values(9, 10));
+        let upper = symmetric_quadratic_form(&a, &x);
+        a[1] = 1e6;
+        a[9 * 4 + 7] = -3e5;
+        assert_eq!(symmetric_quadratic_form(&a, &x), upper);
     }
 
     #[test]

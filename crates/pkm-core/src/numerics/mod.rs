@@ -1,11 +1,12 @@
 //! Small numerical building blocks shared by the models: quadrature, root finding, the
 //! generalized symmetric eigenproblem, the matrix–vector kernels of the linearised
-//! method, and the bit-for-bit comparison of the caches that keep a result.
+//! method and their stack buffers, and the bit-for-bit comparison of the caches that keep a result.
 
 pub mod dense;
 pub mod eigen;
 pub mod quadrature;
 pub mod roots;
+pub mod scratch;
 
 /// Whether a and b hold the same bits (a −0 is not a +0; a NaN equals a NaN of its bits),
 /// without an early exit (the loop vectorises).

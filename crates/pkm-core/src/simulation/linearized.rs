@@ -23,6 +23,7 @@
 
 use crate::error::{Error, Result, require_field};
 use crate::numerics::dense::{self, SparseMatrix};
+use crate::numerics::scratch;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
@@ -130,12 +131,13 @@ pub struct Linearization {
     pub o: Vec<f64>,
     /// ∂o/∂y (column-major, n_o × n).
     pub o_y: OutputMap,
-    /// ∂o/∂w (n_o × m).
-    pub o_w: Vec<f64>,
+    /// ∂o/∂w (n_o × m; nonzero only in the rows of the accelerations).
+    pub o_w: OutputMap,
 }
 
-/// ∂o/∂y and, from its first product on, its nonzero entries (a [`SparseMatrix`]): the
-/// values cannot be changed in place, so the sparse copy cannot go stale.
+/// ∂o/∂y or ∂o/∂w and, from its first product on, its nonzero entries (a
+/// [`SparseMatrix`]): the values cannot be changed in place, so the sparse copy cannot go
+/// stale.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 #[serde(from = "Vec<f64>", into = "Vec<f64>")]
 pub struct OutputMap {
@@ -172,7 +174,8 @@ impl PartialEq for OutputMap {
 }
 
 impl OutputMap {
-    /// y ← y + (∂o/∂y) x over the nonzero entries (y.len() = n_o, x.len() = n).
+    /// y ← y + M x over the nonzero entries of the map M (y.len() its rows, x.len() its
+    /// columns).
     pub fn add_product(&self, y: &mut [f64], x: &[f64]) {
         let sparse = self
             .sparse
@@ -298,7 +301,7 @@ impl StateBytes for LinearizedStepper {
                 g: r.f64s("G")?,
                 o: r.f64s("o*")?,
                 o_y: r.f64s("do/dy")?.into(),
-                o_w: r.f64s("do/dw")?,
+                o_w: r.f64s("do/dw")?.into(),
             })
         } else {
             None
@@ -493,7 +496,7 @@ impl LinearizedStepper {
             g,
             o,
             o_y: o_y.into(),
-            o_w,
+            o_w: o_w.into(),
         });
         self.propagators.clear();
         self.stats.linearizations += 1;
@@ -690,24 +693,17 @@ impl LinearizedStepper {
             .as_ref()
             .ok_or_else(|| Error::Integrator("no linearisation".into()))?;
         out.copy_from_slice(&lin.o);
-        // y − y* and w − w* on the stack for the machine's sizes (≤ 128 together).
-        let columns = y.len() + w.len();
-        let (mut stack, mut heap) = ([0.0; 128], Vec::new());
-        let d = if columns <= stack.len() {
-            &mut stack[..columns]
-        } else {
-            heap.resize(columns, 0.0);
-            &mut heap[..]
-        };
-        let (dy, dw) = d.split_at_mut(y.len());
-        dy.iter_mut()
-            .zip(y.iter().zip(&lin.y))
-            .for_each(|(di, (a, b))| *di = a - b);
-        dw.iter_mut()
-            .zip(w.iter().zip(&lin.w))
-            .for_each(|(di, (a, b))| *di = a - b);
-        lin.o_y.add_product(out, dy);
-        dense::add_matrix_vector(out, &lin.o_w, dw);
+        // y − y* and w − w* (on the stack for the machine's sizes).
+        scratch::with_two_zeros(y.len(), w.len(), |dy, dw| {
+            dy.iter_mut()
+                .zip(y.iter().zip(&lin.y))
+                .for_each(|(di, (a, b))| *di = a - b);
+            dw.iter_mut()
+                .zip(w.iter().zip(&lin.w))
+                .for_each(|(di, (a, b))| *di = a - b);
+            lin.o_y.add_product(out, dy);
+            lin.o_w.add_product(out, dw);
+        });
         Ok(())
     }
 
@@ -766,11 +762,10 @@ impl LinearizedStepper {
     }
 }
 
-/// Whether every value is finite (no early exit: the loop vectorises).
+/// Whether every value is finite: 0·x is ±0 for a finite x and NaN for ±∞ or NaN (no
+/// early exit, and a float compare: the loop vectorises on the x86-64 baseline).
 fn all_finite(v: &[f64]) -> bool {
-    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    v.iter()
-        .fold(true, |ok, x| ok & (x.to_bits() & EXPONENT != EXPONENT))
+    v.iter().fold(true, |ok, x| ok & (0.0 * x == 0.0))
 }
 
 /// Largest 1-norm of A·h whose exponential is computed: scaling and squaring takes
@@ -914,7 +909,7 @@ mod tests {
             g: vec![0.0; 4],
             o: vec![0.125, -2.0],
             o_y: o_y.into(),
-            o_w: vec![0.5, 0.0],
+            o_w: vec![0.5, 0.0].into(),
         };
         let mut s = LinearizedStepper::new(LinearizedOptions::default()).unwrap();
         let (y, w) = ([0.75, 1.5], [3.0]);
@@ -1029,6 +1024,20 @@ mod tests {
             om += dt / 6.0 * (k1.1 + 2.0 * k2.1 + 2.0 * k3.1 + k4.1);
         }
         assert!((y[0] - th).abs() < 2e-3, "{} vs {th}", y[0]);
+    }
+
+    #[test]
+    fn all_finite_refuses_infinities_and_nans_anywhere_and_only_them() {
+        let finite = [0.0, -0.0, 1.0, -f64::MAX, f64::MAX, f64::MIN_POSITIVE, 5e-324, -1e300];
+        assert!(all_finite(&finite));
+        assert!(all_finite(&[]));
+        for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
+            for k in 0..finite.len() {
+                let mut v = finite;
+                v[k] = bad;
+                assert!(!all_finite(&v), "{bad} at {k}");
+            }
+        }
     }
 
     #[test]

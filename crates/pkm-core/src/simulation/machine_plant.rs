@@ -9,7 +9,7 @@ use crate::dynamics::model::{Loads, MachineModel, MotionSnapshot, Workspace};
 use crate::dynamics::servo::ServoTarget;
 use crate::error::{Result, require_field};
 use crate::mechanism::{ACTUATED, DependentState};
-use crate::numerics::dense;
+use crate::numerics::{dense, scratch};
 use serde::{Deserialize, Serialize};
 use state_bytes::{ByteReader, ByteWriter, ReadResult, StateBytes};
 
@@ -39,10 +39,6 @@ pub const TRACKING_INPUTS: usize = 9 + 2 * ACTUATED;
 pub fn input_count(tracking: bool) -> usize {
     if tracking { TRACKING_INPUTS } else { 9 }
 }
-
-/// An upper bound of the number of independent coordinates n_u = 6 + 3 (p_in + p_out),
-/// for buffers on the stack.
-pub(crate) const MAX_COORDINATES: usize = 6 + 6 * 2 * crate::link::shape_set::MAX_MODES;
 
 /// An input vector w of the plant on the stack (no allocation in a step): the nine
 /// loads, then with a commanded motion q_ref − q0 and q̇_ref.
@@ -198,7 +194,7 @@ impl Plant for MachinePlant<'_> {
 pub struct EnergyModel {
     /// q*.
     pub q: Vec<f64>,
-    /// M_s(q*) (column-major).
+    /// M_s(q*) (column-major, symmetric: the energies read its upper triangle).
     pub mass: Vec<f64>,
     /// K* = −∂f/∂q at (q*, u = 0) (symmetrised, column-major).
     pub stiffness: Vec<f64>,
@@ -263,14 +259,14 @@ impl EnergyModel {
     /// Δq = q − q*.
     pub fn energies(&self, q: &[f64], u: &[f64]) -> (f64, f64) {
         let n = q.len();
-        let (mut dq, mut scratch) = ([0.0; MAX_COORDINATES], [0.0; MAX_COORDINATES]);
-        let dq = &mut dq[..n];
-        dq.iter_mut()
-            .zip(q.iter().zip(&self.q))
-            .for_each(|(d, (a, b))| *d = a - b);
-        let ke = dense::quadratic_form(&self.mass, u, &mut scratch);
-        let pe2 = dense::quadratic_form(&self.stiffness, dq, &mut scratch);
-        let linear: f64 = self.force.iter().zip(dq.iter()).map(|(f, d)| f * d).sum();
-        (0.5 * ke, self.potential - linear + 0.5 * pe2)
+        scratch::with_zeros(n, |dq| {
+            dq.iter_mut()
+                .zip(q.iter().zip(&self.q))
+                .for_each(|(d, (a, b))| *d = a - b);
+            let ke = dense::symmetric_quadratic_form(&self.mass, u);
+            let pe2 = dense::symmetric_quadratic_form(&self.stiffness, dq);
+            let linear: f64 = self.force.iter().zip(dq.iter()).map(|(f, d)| f * d).sum();
+            (0.5 * ke, self.potential - linear + 0.5 * pe2)
+        })
     }
 }

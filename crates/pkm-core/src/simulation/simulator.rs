@@ -1000,10 +1000,10 @@ impl Simulator {
             lin.stepper.outputs(&self.state.y, &w, &mut v)?;
             // q = y[..n] + (q0, 0) on the stack.
             let n = self.model.dofs();
-            let mut q = [0.0; super::machine_plant::MAX_COORDINATES];
-            let q = &mut q[..n];
-            self.model.configuration_from_state(&self.state.y[..n], q);
-            let (ke, pe) = lin.energy.energies(q, &self.state.y[n..]);
+            let (ke, pe) = numerics::scratch::with_zeros(n, |q| {
+                self.model.configuration_from_state(&self.state.y[..n], q);
+                lin.energy.energies(q, &self.state.y[n..])
+            });
             out.set_kinematic(&v, ke, pe);
             return Ok(());
         }

@@ -132,7 +132,8 @@ pub fn plot_tooltip_cmd(mut args: Args) -> Result<String> {
 /// would) at h = 1e-5 and 1e-4, running the paper's impulse from t = 0 to `stop`
 /// (default 0.02 s), best of `repeat` (3), for one solver method or all (default). The
 /// first step (its propagator or Jacobian is set up then) is also left out: the steady
-/// cost per step.
+/// cost per step. `fmi2DoStep` is timed per call in passes of its own: the loop's time
+/// comes from passes without a clock read per step.
 pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     use pkm_flex::fmi::api::*;
     use pkm_flex::fmi::types::*;
@@ -176,9 +177,9 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
     for (method, method_name) in methods {
         for h in [1e-5, 1e-4] {
             let n = (stop / h).round() as usize;
-            let mut best = (f64::INFINITY, f64::INFINITY);
-            let mut best_steady = (f64::INFINITY, f64::INFINITY);
-            for _ in 0..repeat {
+            // One pass: `timed` reads the clock around each fmi2DoStep (for its cost per
+            // call); the whole loop is timed from passes without those reads.
+            let pass = |timed: bool| -> Result<(f64, f64, f64, f64)> {
                 // SAFETY: the FMI calling sequence on an instance created here.
                 unsafe {
                     let c = instantiate_silent(c"bench");
@@ -204,28 +205,36 @@ pub fn bench_fmu_cmd(mut args: Args) -> Result<String> {
                         let t = k as f64 * h;
                         let f = impulse.tool_load(t);
                         ok(fmi2SetReal(c, tool.as_ptr(), 3, f.as_ptr()), "fmi2SetReal")?;
-                        let s = std::time::Instant::now();
+                        let s = timed.then(std::time::Instant::now);
                         ok(
                             fmi2DoStep(c, t, (k + 1) as f64 * h - t, FMI2_TRUE),
                             "fmi2DoStep",
                         )?;
-                        step_time += s.elapsed().as_secs_f64();
+                        if let Some(s) = s {
+                            step_time += s.elapsed().as_secs_f64();
+                        }
                         ok(
                             fmi2GetReal(c, dr.as_ptr(), 3, y.as_mut_ptr()),
                             "fmi2GetReal",
                         )?;
                     }
                     let wall = total.elapsed().as_secs_f64();
-                    let steady = (step_time - first_step, after_first.elapsed().as_secs_f64());
+                    let steady_wall = after_first.elapsed().as_secs_f64();
                     fmi2FreeInstance(c);
-                    if wall < best.1 {
-                        best = (step_time, wall);
-                    }
-                    if steady.1 < best_steady.1 {
-                        best_steady = steady;
-                    }
+                    Ok((step_time, step_time - first_step, wall, steady_wall))
                 }
+            };
+            // Best of `repeat`: fmi2DoStep from the timed passes, the loop from the others.
+            let (mut step, mut steady_step) = (f64::INFINITY, f64::INFINITY);
+            let (mut wall, mut steady_wall) = (f64::INFINITY, f64::INFINITY);
+            for _ in 0..repeat {
+                let (s, ss, _, _) = pass(true)?;
+                let (_, _, w, sw) = pass(false)?;
+                (step, steady_step) = (step.min(s), steady_step.min(ss));
+                (wall, steady_wall) = (wall.min(w), steady_wall.min(sw));
             }
+            let best = (step, wall);
+            let best_steady = (steady_step, steady_wall);
             let per = |s: f64, steps: usize| s / steps.max(1) as f64 * 1e6;
             out += &format!(
                 "  {method_name:<10} h = {h:e}: {n} steps, fmi2DoStep {:.1} µs per call; whole loop {:.3} s for {stop} s \
