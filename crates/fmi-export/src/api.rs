@@ -185,7 +185,7 @@ pub unsafe fn fmi2FreeInstance<M: CoSimModel>(c: fmi2Component) {
     // Refused (ignored) while another call on the instance runs; a stale handle is ignored.
     let mine = registry::with_instance::<M, _>(c, "fmi2FreeInstance", |_| ()).is_ok();
     if mine {
-        let _ = catch_unwind(AssertUnwindSafe(|| registry::remove(c)));
+        let _ = catch_unwind(AssertUnwindSafe(|| registry::remove::<M>(c)));
     }
 }
 

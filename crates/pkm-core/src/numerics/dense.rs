@@ -52,22 +52,33 @@ fn add_matrix_vectors_body<const AVX: bool>(y: &mut [f64], products: &[(&[f64], 
     }
     for (a, x) in products {
         let (mut a, mut x): (&[f64], &[f64]) = (a, x);
-        for width in [PASS, 4, 2, 1] {
-            while x.len() >= width {
-                let (xs, x_rest) = x.split_at(width);
-                let (block, a_rest) = a.split_at(rows * width);
-                if xs.iter().any(|&v| v != 0.0) {
-                    match width {
-                        PASS => pass::<PASS, AVX>(y, block, xs),
-                        4 => pass::<4, AVX>(y, block, xs),
-                        2 => pass::<2, AVX>(y, block, xs),
-                        _ => pass::<1, AVX>(y, block, xs),
-                    }
-                }
-                (a, x) = (a_rest, x_rest);
-            }
+        // Written out, not a loop over the widths: the passes stay specialised whatever
+        // the compiler decides to unroll.
+        while x.len() >= PASS {
+            next_pass::<PASS, AVX>(y, &mut a, &mut x);
+        }
+        if x.len() >= 4 {
+            next_pass::<4, AVX>(y, &mut a, &mut x);
+        }
+        if x.len() >= 2 {
+            next_pass::<2, AVX>(y, &mut a, &mut x);
+        }
+        if !x.is_empty() {
+            next_pass::<1, AVX>(y, &mut a, &mut x);
         }
     }
+}
+
+/// The pass over the first K columns left in (a, x), skipped if their x_c are all zero;
+/// moves (a, x) past them.
+#[inline(always)]
+fn next_pass<const K: usize, const AVX: bool>(y: &mut [f64], a: &mut &[f64], x: &mut &[f64]) {
+    let (xs, x_rest) = x.split_at(K);
+    let (block, a_rest) = a.split_at(y.len() * K);
+    if xs.iter().any(|&v| v != 0.0) {
+        pass::<K, AVX>(y, block, xs);
+    }
+    (*a, *x) = (a_rest, x_rest);
 }
 
 /// y_i ← (((y_i + a_{i0}x₀) + a_{i1}x₁) + …) + a_{i,K−1}x_{K−1} for the K columns of the
@@ -124,25 +135,30 @@ fn pass_avx<const K: usize>(y: &mut [f64], columns: &[&[f64]; K], xs: &[f64; K])
 
 /// A column-major matrix by its nonzero entries, for y ← y + A x: the rows with one entry,
 /// and the others in chunks of four rows (padded) that share a column set (a row joins a
-/// set that includes its columns and at most a quarter more), each chunk's entries four at a time column by
-/// column. A copy of the entries: built once per matrix.
+/// set that includes its columns and at most a quarter more). Up to four chunks of a set
+/// form a group that goes through its columns once: each x_c read once for sixteen rows.
+/// A copy of the entries: built once per matrix.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SparseMatrix {
     rows: usize,
     columns: usize,
     singles: Vec<(usize, usize, f64)>,
-    chunks: Vec<Chunk>,
+    groups: Vec<Group>,
 }
 
-/// Up to four rows (`len` of them; the rest repeat the first and are not written), their
-/// columns and the entries of each column (zero in the padding).
+/// Up to [`GROUP`] chunks of four rows each (`lens[k]` of them; the rest repeat the
+/// chunk's first row and are not written) over one column set; `entries[c · K + k]` are
+/// chunk k's four entries in its c-th column (zero in the padding), K = chunks.
 #[derive(Debug, Clone, PartialEq)]
-struct Chunk {
-    rows: [usize; 4],
-    len: usize,
+struct Group {
+    rows: Vec<[usize; 4]>,
+    lens: Vec<usize>,
     columns: Vec<usize>,
     entries: Vec<[f64; 4]>,
 }
+
+/// Chunks per group (four AVX accumulators).
+const GROUP: usize = 4;
 
 impl SparseMatrix {
     /// The matrix of `rows` rows in column-major `a` (a.len() a multiple of it).
@@ -172,27 +188,28 @@ impl SparseMatrix {
                 None => sets.push((own, vec![r])),
             }
         }
-        let mut chunks = Vec::new();
+        let mut groups = Vec::new();
         for (set, mut members) in sets {
             members.sort_unstable();
-            for four in members.chunks(4) {
-                let rows: [usize; 4] =
-                    std::array::from_fn(|k| four.get(k).copied().unwrap_or(four[0]));
-                let entries = set
+            for sixteen in members.chunks(4 * GROUP) {
+                let chunks: Vec<&[usize]> = sixteen.chunks(4).collect();
+                let rows: Vec<[usize; 4]> = chunks
                     .iter()
-                    .map(|&c| {
-                        std::array::from_fn(|k| {
-                            if k < four.len() {
-                                entry(rows[k], c)
-                            } else {
-                                0.0
-                            }
-                        })
-                    })
+                    .map(|four| std::array::from_fn(|k| four.get(k).copied().unwrap_or(four[0])))
                     .collect();
-                chunks.push(Chunk {
+                let entries =
+                    set.iter()
+                        .flat_map(|&c| {
+                            chunks.iter().zip(&rows).map(move |(four, rs)| {
+                                std::array::from_fn(|k| {
+                                    if k < four.len() { entry(rs[k], c) } else { 0.0 }
+                                })
+                            })
+                        })
+                        .collect();
+                groups.push(Group {
+                    lens: chunks.iter().map(|four| four.len()).collect(),
                     rows,
-                    len: four.len(),
                     columns: set.clone(),
                     entries,
                 });
@@ -202,7 +219,7 @@ impl SparseMatrix {
             rows,
             columns,
             singles,
-            chunks,
+            groups,
         }
     }
 
@@ -215,9 +232,9 @@ impl SparseMatrix {
     pub fn cost(&self) -> usize {
         self.singles.len()
             + self
-                .chunks
+                .groups
                 .iter()
-                .map(|c| 4 * c.columns.len())
+                .map(|g| 4 * g.rows.len() * g.columns.len())
                 .sum::<usize>()
     }
 
@@ -245,76 +262,95 @@ impl SparseMatrix {
         self.add_body::<true>(y, x);
     }
 
-    /// The singles, then each chunk: its four y_r, the terms of its columns in order, back.
-    /// `AVX` only from [`SparseMatrix::add_avx`].
+    /// The singles, then each group: its chunks' y_r, the terms of its columns in order,
+    /// back. `AVX` only from [`SparseMatrix::add_avx`].
     #[inline(always)]
     fn add_body<const AVX: bool>(&self, y: &mut [f64], x: &[f64]) {
         for &(r, c, a) in &self.singles {
             y[r] += a * x[c];
         }
-        for chunk in &self.chunks {
-            let acc = chunk.rows.map(|r| y[r]);
+        for g in &self.groups {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: AVX is true only in add_avx, called where the processor has AVX; the
-            // columns are < self.columns = x.len() (built so by `of`, checked by `fits`).
-            let acc = if AVX {
-                unsafe { chunk_avx(acc, &chunk.columns, &chunk.entries, x) }
-            } else {
-                chunk_terms(acc, &chunk.columns, &chunk.entries, x)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let acc = chunk_terms(acc, &chunk.columns, &chunk.entries, x);
-            for (&r, v) in chunk.rows[..chunk.len].iter().zip(acc) {
-                y[r] = v;
+            if AVX {
+                // SAFETY: AVX is true only in add_avx, called where the processor has AVX;
+                // rows < self.rows = y.len() and columns < self.columns = x.len() (built
+                // so by `of`, checked by `fits`), entries has columns × chunks items.
+                unsafe {
+                    match g.rows.len() {
+                        1 => group_avx::<1>(y, g, x),
+                        2 => group_avx::<2>(y, g, x),
+                        3 => group_avx::<3>(y, g, x),
+                        _ => group_avx::<4>(y, g, x),
+                    }
+                }
+                continue;
+            }
+            group_terms(y, g, x);
+        }
+    }
+}
+
+/// y_r ← (((y_r + a_{r c₀} x_{c₀}) + a_{r c₁} x_{c₁}) + …) over the group's columns, for
+/// the rows of its chunks.
+#[inline(always)]
+fn group_terms(y: &mut [f64], g: &Group, x: &[f64]) {
+    let chunks = g.rows.len();
+    let mut acc = [[0.0; 4]; GROUP];
+    for (a, rows) in acc.iter_mut().zip(&g.rows) {
+        *a = rows.map(|r| y[r]);
+    }
+    for (&c, column) in g.columns.iter().zip(g.entries.chunks_exact(chunks)) {
+        let xc = x[c];
+        for (a, e) in acc.iter_mut().zip(column) {
+            for i in 0..4 {
+                a[i] += e[i] * xc;
             }
         }
     }
-}
-
-/// acc_k ← (((acc_k + a_{c₀k} x_{c₀}) + a_{c₁k} x_{c₁}) + …) over the chunk's columns.
-#[inline(always)]
-fn chunk_terms(mut acc: [f64; 4], columns: &[usize], entries: &[[f64; 4]], x: &[f64]) -> [f64; 4] {
-    for (&c, a) in columns.iter().zip(entries) {
-        let xc = x[c];
-        for k in 0..4 {
-            acc[k] += a[k] * xc;
+    for ((rows, &len), a) in g.rows.iter().zip(&g.lens).zip(&acc) {
+        for (&r, v) in rows[..len].iter().zip(a) {
+            y[r] = *v;
         }
     }
-    acc
 }
 
-/// [`chunk_terms`] in one AVX register (no FMA: the same bits), four columns a loop.
+/// [`group_terms`] for K chunks in K AVX registers (no FMA: the same bits), x_c broadcast
+/// once per column.
 ///
 /// # Safety
-/// AVX, and every column index < x.len().
+/// AVX; K = g.rows.len(); every row < y.len(), every column < x.len(), g.entries.len() =
+/// K · g.columns.len().
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 #[inline]
-unsafe fn chunk_avx(acc: [f64; 4], columns: &[usize], entries: &[[f64; 4]], x: &[f64]) -> [f64; 4] {
+#[allow(clippy::needless_range_loop)] // k indexes the registers and the entries alike
+unsafe fn group_avx<const K: usize>(y: &mut [f64], g: &Group, x: &[f64]) {
     use std::arch::x86_64::*;
-    let mut out = [0.0; 4];
-    // SAFETY: loads and stores of four f64 from and to arrays of four; x[c] with c <
-    // x.len() (the caller's promise).
+    // SAFETY: the indices are in range (the caller's promise); loads and stores of four
+    // f64 from and to arrays of four.
     unsafe {
-        let term = |v: __m256d, c: usize, a: &[f64; 4]| {
-            let xc = _mm256_set1_pd(*x.get_unchecked(c));
-            _mm256_add_pd(v, _mm256_mul_pd(_mm256_loadu_pd(a.as_ptr()), xc))
-        };
-        let mut v = _mm256_loadu_pd(acc.as_ptr());
-        let (c4, e4) = (columns.chunks_exact(4), entries.chunks_exact(4));
-        let (c_rest, e_rest) = (c4.remainder(), e4.remainder());
-        for (c, a) in c4.zip(e4) {
-            v = term(v, c[0], &a[0]);
-            v = term(v, c[1], &a[1]);
-            v = term(v, c[2], &a[2]);
-            v = term(v, c[3], &a[3]);
+        let (py, px, e) = (y.as_mut_ptr(), x.as_ptr(), g.entries.as_ptr());
+        let rows = g.rows.as_ptr();
+        let mut v: [__m256d; K] = std::array::from_fn(|k| {
+            let r = *rows.add(k);
+            _mm256_set_pd(*py.add(r[3]), *py.add(r[2]), *py.add(r[1]), *py.add(r[0]))
+        });
+        for (ci, &c) in g.columns.iter().enumerate() {
+            let xc = _mm256_set1_pd(*px.add(c));
+            for k in 0..K {
+                let a = _mm256_loadu_pd((*e.add(K * ci + k)).as_ptr());
+                v[k] = _mm256_add_pd(v[k], _mm256_mul_pd(a, xc));
+            }
         }
-        for (&c, a) in c_rest.iter().zip(e_rest) {
-            v = term(v, c, a);
+        for k in 0..K {
+            let mut out = [0.0; 4];
+            _mm256_storeu_pd(out.as_mut_ptr(), v[k]);
+            let r = *rows.add(k);
+            for i in 0..*g.lens.get_unchecked(k) {
+                *py.add(r[i]) = out[i];
+            }
         }
-        _mm256_storeu_pd(out.as_mut_ptr(), v);
     }
-    out
 }
 
 /// The quadratic form xᵀ A x of a column-major square A: Σ_c x_c (A x)_c, with A x by
@@ -564,14 +600,20 @@ mod tests {
         column_by_column(&mut plain, &a, &x);
         assert_eq!(fast, plain);
         assert_eq!(baseline, plain, "baseline path");
-        // A dense matrix: one chunk per four rows over all columns.
-        let d = values(rows * cols, 4);
-        let m = SparseMatrix::of(&d, rows);
-        assert_eq!(m.cost(), rows.div_ceil(4) * 4 * cols);
-        let (mut fast, mut plain) = (values(rows, 6), values(rows, 6));
-        m.add_matrix_vector(&mut fast, &x);
-        column_by_column(&mut plain, &d, &x);
-        assert_eq!(fast, plain);
+        // Dense matrices: one chunk per four rows over all columns, in groups of one to
+        // four chunks.
+        for rows in [3, 4, 8, 11, 16, 20, 33] {
+            let d = values(rows * cols, 4);
+            let m = SparseMatrix::of(&d, rows);
+            assert_eq!(m.cost(), rows.div_ceil(4) * 4 * cols);
+            let (mut fast, mut plain, mut baseline) =
+                (values(rows, 6), values(rows, 6), values(rows, 6));
+            m.add_matrix_vector(&mut fast, &x);
+            m.add_body::<false>(&mut baseline, &x);
+            column_by_column(&mut plain, &d, &x);
+            assert_eq!(fast, plain, "{rows} rows");
+            assert_eq!(baseline, plain, "{rows} rows: baseline path");
+        }
     }
 
     #[test]

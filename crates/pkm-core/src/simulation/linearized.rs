@@ -1028,7 +1028,16 @@ mod tests {
 
     #[test]
     fn all_finite_refuses_infinities_and_nans_anywhere_and_only_them() {
-        let finite = [0.0, -0.0, 1.0, -f64::MAX, f64::MAX, f64::MIN_POSITIVE, 5e-324, -1e300];
+        let finite = [
+            0.0,
+            -0.0,
+            1.0,
+            -f64::MAX,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            5e-324,
+            -1e300,
+        ];
         assert!(all_finite(&finite));
         assert!(all_finite(&[]));
         for bad in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN, -f64::NAN] {
