@@ -1,8 +1,10 @@
 """The solver methods of PkmFlex on a chattering cut (the cell of cell.py, 0.6 mm deep):
 the error of radau at its default tolerance, of linearized at several refresh distances
 and of auto against radau at rtol 1e-10, as a fraction of the peak deviation, by tenth
-of the run; and the communication points where the cutting force of linearized differs
-most from the reference's (a tooth leaving the cut in one run and not in the other).
+of the run; the error of the cell itself at its communication step (radau at rtol 1e-10
+at h against h/8: the cutting force is held over a step); and the communication points
+where the cutting force of linearized differs most from the reference's (a tooth
+leaving the cut in one run and not in the other).
 Writes DIR/chatter_methods.csv (one row per run) when --out is given.
 
 usage: python tests/fmpy/chatter_methods.py [--stop S] [--refresh D,D,...] [--out DIR]
@@ -19,11 +21,14 @@ import cell
 TIGHT = {"solver.method": 1, "solver.rtol": 1e-10, "solver.atol": 1e-14}
 
 
-def run(params, stop, depth):
+STEP = 1e-5
+
+
+def run(params, stop, depth, step=STEP):
     p = dict(cell.MACHINE_PARAMETERS)
     p.update(params)
     start = time.perf_counter()
-    r = cell.run_cell(depth=depth, stop=stop, step=1e-5, machine_parameters=p)
+    r = cell.run_cell(depth=depth, stop=stop, step=step, machine_parameters=p)
     return r, time.perf_counter() - start
 
 
@@ -39,6 +44,12 @@ def main():
     print(f"chattering cut: a_p = {args.depth * 1e3:g} mm, {args.stop} s, h = 1e-5 s; "
           f"peak |deviation - deviation(0)| = {peak * 1e6:.2f} um (radau rtol 1e-10, "
           f"{ref_wall:.2f} s wall)")
+    fine, _ = run(TIGHT, args.stop, args.depth, STEP / 8)
+    at_h = np.searchsorted(np.round(fine.t / (STEP / 8)), np.round(ref.t / (STEP / 8)))
+    own = np.abs(fine.deviation[at_h] - ref.deviation).max(axis=1) / peak
+    print(f"the cell itself at h = {STEP:g} against h/8 (radau rtol 1e-10 both): "
+          f"{own.max():.2e} of the peak; by tenth "
+          + " ".join(f"{x.max():.1e}" for x in np.array_split(own, 10)))
     runs = [("radau (rtol 1e-6)", {"solver.method": 1})]
     runs += [(f"linearized, refresh {d} m", {"solver.method": 2,
                                              "solver.refresh_distance": float(d)})

@@ -80,20 +80,30 @@ def test_reading_outputs_every_step_or_never_gives_the_same_trajectory(method):
     assert np.array_equal(every[-1].view(np.uint64), never[-1].view(np.uint64))
 
 
-def test_auto_on_the_chattering_cut_is_within_the_linearized_methods_error():
-    stop = 0.02
+def test_auto_on_the_chattering_cut_is_within_the_linearized_methods_error_and_the_cells_own():
+    """On the chattering cut auto's error against tight radau (same communication step)
+    equals the linearized method's, and stays below the error of the cell itself at that
+    step: tight radau at h against tight radau at h / 8 (the cutting force is held over
+    a communication step, so the cell converges in h at first order)."""
+    stop, h = 0.02, 1e-5
+    tight = {"solver.method": 1, "solver.rtol": 1e-10, "solver.atol": 1e-14}
     runs = {}
-    for name, params in [("tight", {"solver.method": 1, "solver.rtol": 1e-10,
-                                    "solver.atol": 1e-14}),
-                         ("linearized", {"solver.method": 2}), ("auto", {"solver.method": 3})]:
+    for name, params, step in [("tight", tight, h), ("tight h/8", tight, h / 8),
+                               ("linearized", {"solver.method": 2}, h),
+                               ("auto", {"solver.method": 3}, h)]:
         p = dict(cell.MACHINE_PARAMETERS)
         p.update(params)
-        runs[name] = cell.run_cell(depth=0.6e-3, stop=stop, step=1e-5,
-                                   machine_parameters=p).deviation
-    ref = runs["tight"]
+        runs[name] = cell.run_cell(depth=0.6e-3, stop=stop, step=step, machine_parameters=p)
+    ref = runs["tight"].deviation
     peak = np.abs(ref - ref[0]).max()
-    err = {k: np.abs(runs[k] - ref).max() / peak for k in ("linearized", "auto")}
-    print(f"chattering cut (0.6 mm, {stop} s): peak {peak:.3e} m; error/peak {err}")
+    err = {k: np.abs(runs[k].deviation - ref).max() / peak for k in ("linearized", "auto")}
+    # The cell's own step error: h against h/8 at the communication points of h.
+    fine = runs["tight h/8"]
+    at_h = np.searchsorted(np.round(fine.t / (h / 8)), np.round(runs["tight"].t / (h / 8)))
+    cell_error = np.abs(fine.deviation[at_h] - ref).max() / peak
+    print(f"chattering cut (0.6 mm, {stop} s): peak {peak:.3e} m; error/peak {err}; "
+          f"the cell's own error at h = {h:g} (against h/8): {cell_error:.2e}")
     # The cut chatters: the deviation grows to tens of µm.
     assert peak > 2e-5
     assert err["auto"] <= 1.01 * err["linearized"], err
+    assert err["auto"] < cell_error, (err, cell_error)
