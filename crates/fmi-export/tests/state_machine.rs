@@ -940,6 +940,36 @@ fn free_instance_in_every_state_and_calls_on_dead_handles() {
     }
 }
 
+/// Taken out of the registry while a call runs on it from another thread, an instance is
+/// dropped only after that call has ended (`remove` waits for the instance's lock), and no
+/// call finds it afterwards: a call never outlives its instance.
+#[test]
+fn an_instance_removed_while_a_call_runs_on_it_is_dropped_after_the_call() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::{Arc, mpsc};
+    let f = Fmu::in_mode(Mode::StepComplete);
+    let handle = f.c as usize;
+    let (started, running) = mpsc::channel();
+    let ended = Arc::new(AtomicBool::new(false));
+    let end = ended.clone();
+    let call = std::thread::spawn(move || {
+        registry::with_instance::<Decay, _>(handle as fmi2Component, "the long call", |_| {
+            started.send(()).expect("send");
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            end.store(true, Ordering::SeqCst);
+        })
+        .is_ok()
+    });
+    running.recv().expect("the call has begun");
+    assert!(registry::remove::<Decay>(f.c), "removed");
+    assert!(
+        ended.load(Ordering::SeqCst),
+        "remove returned while the call on the instance was still running"
+    );
+    assert!(call.join().expect("joined"), "the call ran on its instance");
+    assert_eq!(api::mode_of::<Decay>(f.c), None, "no call finds it now");
+}
+
 /// The transitions out of the failure states: fmi2SetFMUstate with a state of before
 /// the failure leads back to stepping, and the run goes on as if the failure had not
 /// been; fmi2Reset returns to the start values.
