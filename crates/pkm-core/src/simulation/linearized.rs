@@ -68,7 +68,9 @@ pub struct LinearizedOptions {
     /// machine m/s² and rad/s²: 1 nm of vibration at 100 Hz is 4e-4 m/s²), so that a
     /// state at rest at y* does not divide round-off by zero.
     pub residual_floor: f64,
-    /// Steps between residual checks.
+    /// Steps between residual checks (stretched to at most [`MAX_CHECK_SPACING`] of
+    /// simulated time while the residual stays below 1/[`STRETCH_MARGIN`] of its
+    /// tolerance).
     pub check_interval: u64,
 }
 
@@ -220,6 +222,10 @@ pub struct LinearizedStats {
     pub since_check: u64,
     /// Linearisations since the last check.
     pub window_linearizations: u64,
+    /// Steps from one residual check to the next: `check_interval`, stretched while the
+    /// residual stays far below its tolerance ([`LinearizedStepper::step`]); 0 before the
+    /// first linearisation.
+    pub check_every: u64,
 }
 
 /// The linearised stepper: linearisation, propagator cache and counters (all serialisable
@@ -283,6 +289,7 @@ impl StateBytes for LinearizedStepper {
         w.f64(c.last_residual);
         w.u64(c.since_check);
         w.u64(c.window_linearizations);
+        w.u64(c.check_every);
     }
 
     fn read(r: &mut ByteReader) -> ReadResult<Self> {
@@ -329,6 +336,7 @@ impl StateBytes for LinearizedStepper {
             last_residual: r.f64("last residual")?,
             since_check: r.u64("steps since check")?,
             window_linearizations: r.u64("linearisations in the window")?,
+            check_every: r.u64("steps between checks")?,
         };
         Ok(LinearizedStepper::from_parts(
             options,
@@ -366,6 +374,17 @@ pub const WARNING_FACTOR: f64 = 10.0;
 /// linearisation costs about two radau steps at p = 2, so at one per five steps the
 /// method has lost most of its advantage over radau.
 pub const MIN_STEPS_PER_LINEARIZATION: u64 = 5;
+
+/// A residual check below 1/`STRETCH_MARGIN` of the tolerance doubles the steps to the
+/// next one. The residual is second order in the distance from y*, so a state that has
+/// moved no more than twice as far as at the check keeps it below a quarter of the
+/// tolerance; the refresh distance bounds the configuration's part at every step.
+pub const STRETCH_MARGIN: f64 = 100.0;
+
+/// Simulated time the checks are stretched to at most (s): the spacing the default
+/// `check_interval` of 50 steps has at h = 1e-4, so that a state is checked at least
+/// that often at any step size; at h = 1e-5 up to 500 steps instead of 50.
+pub const MAX_CHECK_SPACING: f64 = 5e-3;
 
 impl std::fmt::Display for RangeWarning {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -501,6 +520,8 @@ impl LinearizedStepper {
         self.propagators.clear();
         self.stats.linearizations += 1;
         self.stats.window_linearizations += 1;
+        // A new model is checked at the base interval again.
+        self.stats.check_every = self.options.check_interval;
         Ok(())
     }
 
@@ -627,7 +648,7 @@ impl LinearizedStepper {
         }
         self.stats.steps += 1;
         self.stats.since_check += 1;
-        if self.stats.since_check >= self.options.check_interval {
+        if self.stats.since_check >= self.stats.check_every.max(1) {
             let window = self.stats.since_check;
             let relinearized = self.stats.window_linearizations;
             self.stats.since_check = 0;
@@ -636,6 +657,14 @@ impl LinearizedStepper {
             let residual = self.residual(plant, y, &w_end)?;
             self.stats.checks += 1;
             self.stats.last_residual = residual;
+            let tolerance = self.options.residual_tolerance;
+            self.stats.check_every = if residual <= tolerance / STRETCH_MARGIN {
+                let longest =
+                    ((MAX_CHECK_SPACING / h).round() as u64).max(self.options.check_interval);
+                (2 * self.stats.check_every).clamp(self.options.check_interval, longest)
+            } else {
+                self.options.check_interval
+            };
             if residual > self.options.residual_tolerance {
                 self.linearize(plant, y, &w_end)?;
                 self.stats.window_linearizations = 0;
@@ -749,6 +778,18 @@ impl LinearizedStepper {
             require_field("linearized.Φ", &p.phi, n * n)?;
             require_field("linearized.Γ1", &p.gamma1, n * (m + 1))?;
             require_field("linearized.Γ2", &p.gamma2, n * (m + 1))?;
+        }
+        let longest = self
+            .propagators
+            .iter()
+            .map(|p| (MAX_CHECK_SPACING / p.h).round() as u64)
+            .fold(self.options.check_interval, u64::max);
+        if self.stats.check_every > longest {
+            return Err(Error::parameter(
+                "FMU state linearized.check_every",
+                self.stats.check_every,
+                format!("at most {longest} steps between residual checks"),
+            ));
         }
         require_field("linearized.last_residual", &[self.stats.last_residual], 1)
     }
@@ -923,6 +964,82 @@ mod tests {
             dense::add_matrix_vectors(&mut dense_out, &[(&o_y, &dy), (&l.o_w, &[w[0] - l.w[0]])]);
             assert_eq!(out.to_vec(), dense_out);
         }
+    }
+
+    #[test]
+    fn checks_stretch_while_the_residual_is_far_below_tolerance_up_to_the_time_cap() {
+        let plant = || oscillator(2.0 * std::f64::consts::PI * 50.0, 0.02);
+        let run = |h: f64, steps: usize| {
+            let mut s = LinearizedStepper::new(LinearizedOptions {
+                refresh_distance: 1.0,
+                ..Default::default()
+            })
+            .unwrap();
+            let mut y = vec![1e-3, 0.0];
+            for _ in 0..steps {
+                s.step(&mut plant(), &mut y, &[0.0], &[0.0], h).unwrap();
+            }
+            s
+        };
+        // Exact affine model (residual at round-off): 50, 100, 200, 400, then the cap of
+        // 5 ms = 500 steps at h = 1e-5: checks after steps 50, 150, 350, 750, 1250, 1750.
+        let s = run(1e-5, 2000);
+        assert_eq!(
+            (s.stats.checks, s.stats.check_every),
+            (6, 500),
+            "{:?}",
+            s.stats
+        );
+        // At h = 1e-4 the 50 steps are the cap already: every 50 steps, as before.
+        let s = run(1e-4, 2000);
+        assert_eq!(
+            (s.stats.checks, s.stats.check_every),
+            (40, 50),
+            "{:?}",
+            s.stats
+        );
+        // A restored stepper whose spacing exceeds what its step sizes allow is refused.
+        let mut bad = run(1e-4, 100);
+        bad.stats.check_every = 51;
+        let e = bad.validate(2, 1, 1).unwrap_err().to_string();
+        assert!(e.contains("check_every") && e.contains("51"), "{e}");
+        bad.stats.check_every = 50;
+        bad.validate(2, 1, 1).unwrap();
+    }
+
+    #[test]
+    fn stretched_checks_still_catch_a_large_swing_and_a_residual_near_tolerance_resets_them() {
+        // A large pendulum swing at h = 1e-5: the checks stretch while the pendulum is near
+        // y*, come back to every 50 steps as the residual grows, and re-linearise the
+        // model whenever it exceeds the tolerance (here some 200 times in 0.4 s).
+        let mut s = LinearizedStepper::new(LinearizedOptions {
+            refresh_distance: 10.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let tolerance = s.options.residual_tolerance;
+        let mut y = vec![1.0, 0.0];
+        let (mut checks, mut every, mut stretched) = (0, 50, 0);
+        for _ in 0..40_000 {
+            s.step(&mut pendulum(), &mut y, &[0.0], &[0.0], 1e-5)
+                .unwrap();
+            if s.stats.checks > checks {
+                checks = s.stats.checks;
+                let r = s.stats.last_residual;
+                let expect = if r > tolerance {
+                    50 // re-linearised: the base interval
+                } else if r <= tolerance / STRETCH_MARGIN {
+                    (2 * every).min(500)
+                } else {
+                    50
+                };
+                assert_eq!(s.stats.check_every, expect, "residual {r:e}: {:?}", s.stats);
+                stretched += usize::from(expect > 50);
+                every = s.stats.check_every;
+            }
+        }
+        assert!(s.stats.linearizations > 100, "{:?}", s.stats);
+        assert!(stretched > 0, "the checks never stretched: {:?}", s.stats);
     }
 
     #[test]
