@@ -983,21 +983,12 @@ mod tests {
         };
         // Exact affine model (residual at round-off): 50, 100, 200, 400, then the cap of
         // 5 ms = 500 steps at h = 1e-5: checks after steps 50, 150, 350, 750, 1250, 1750.
-        let s = run(1e-5, 2000);
-        assert_eq!(
-            (s.stats.checks, s.stats.check_every),
-            (6, 500),
-            "{:?}",
-            s.stats
-        );
         // At h = 1e-4 the 50 steps are the cap already: every 50 steps, as before.
-        let s = run(1e-4, 2000);
-        assert_eq!(
-            (s.stats.checks, s.stats.check_every),
-            (40, 50),
-            "{:?}",
-            s.stats
-        );
+        for (h, checks, every) in [(1e-5, 6, 500), (1e-4, 40, 50)] {
+            let s = run(h, 2000);
+            let got = (s.stats.checks, s.stats.check_every);
+            assert_eq!(got, (checks, every), "h = {h}: {:?}", s.stats);
+        }
         // A restored stepper whose spacing exceeds what its step sizes allow is refused.
         let mut bad = run(1e-4, 100);
         bad.stats.check_every = 51;
