@@ -7,7 +7,7 @@
 //! while it holds the table's lock and releases the table at once; an instance taken out
 //! of the table is dropped only after its lock has been had, so a running call never
 //! outlives its instance, and no call counts references (two atomic operations less per
-//! call than a shared pointer: a tenth of the linearized step).
+//! call than a shared pointer: about 12 ns, a few percent of a linearized step).
 
 use crate::instance::{Category, CoSimModel, Instance, log_with};
 use crate::types::*;

@@ -661,7 +661,10 @@ impl LinearizedStepper {
             self.stats.check_every = if residual <= tolerance / STRETCH_MARGIN {
                 let longest =
                     ((MAX_CHECK_SPACING / h).round() as u64).max(self.options.check_interval);
-                (2 * self.stats.check_every).clamp(self.options.check_interval, longest)
+                self.stats
+                    .check_every
+                    .saturating_mul(2)
+                    .clamp(self.options.check_interval, longest)
             } else {
                 self.options.check_interval
             };
