@@ -277,7 +277,7 @@ pub struct FmuState<S> {
 /// Relative tolerance of `currentCommunicationPoint` against the instance time.
 pub const TIME_TOLERANCE: f64 = 1e-9;
 /// Version of the serialized format.
-pub const STATE_FORMAT_VERSION: u32 = 4;
+pub const STATE_FORMAT_VERSION: u32 = 5;
 const STATE_END: &[u8; 4] = b"END.";
 
 /// An FMI 2.0 CS instance of model `M`.
