@@ -353,17 +353,8 @@ unsafe fn group_avx<const K: usize>(y: &mut [f64], g: &Group, x: &[f64]) {
     }
 }
 
-/// The quadratic form xᵀ A x of a column-major square A: Σ_c x_c (A x)_c, with A x by
-/// [`add_matrix_vector`] into `scratch` (length ≥ x.len()).
-pub fn quadratic_form(a: &[f64], x: &[f64], scratch: &mut [f64]) -> f64 {
-    let ax = &mut scratch[..x.len()];
-    ax.fill(0.0);
-    add_matrix_vector(ax, a, x);
-    x.iter().zip(ax.iter()).map(|(xi, v)| xi * v).sum()
-}
-
 /// xᵀ A x of a symmetric column-major A from its upper triangle (half the products of
-/// [`quadratic_form`]): Σ_r x_r (a_rr x_r + 2 t_r) with t_r = Σ_{c>r} a_rc x_c summed in
+/// the full form Σ_rc x_r a_rc x_c): Σ_r x_r (a_rr x_r + 2 t_r) with t_r = Σ_{c>r} a_rc x_c summed in
 /// increasing c. The rows go four at a time, each of the four lanes summing its rows, the
 /// lanes added in order, then the rows past the last four; AVX does the four lanes in one
 /// register (no FMA: the same bits without it).
@@ -638,7 +629,7 @@ mod tests {
             let a: Vec<f64> = (0..n * n).map(|k| b[k] + b[(k % n) * n + k / n]).collect();
             let x = values(n, 8);
             let half = symmetric_quadratic_form(&a, &x);
-            let full = quadratic_form(&a, &x, &mut vec![0.0; n]);
+            let full = double_sum(&a, &x);
             let scale: f64 = (0..n * n).map(|k| (x[k % n] * a[k] * x[k / n]).abs()).sum();
             assert!(
                 (half - full).abs() <= 1e-14 * scale,
@@ -658,26 +649,12 @@ mod tests {
         assert_eq!(symmetric_quadratic_form(&a, &x), upper);
     }
 
-    #[test]
-    fn quadratic_form_by_hand_and_against_a_double_sum() {
-        // [[2, 1], [1, 3]] at (1, 2): 2 + 2·2 + 3·4 = 18.
-        let mut scratch = [0.0; 2];
-        assert_eq!(
-            quadratic_form(&[2.0, 1.0, 1.0, 3.0], &[1.0, 2.0], &mut scratch),
-            18.0
-        );
-        let n = 18;
-        let a = values(n * n, 5);
-        let x = values(n, 6);
-        let mut scratch = vec![0.0; n];
-        let q = quadratic_form(&a, &x, &mut scratch);
-        let direct: f64 = (0..n)
+    /// The full quadratic form Σ_r Σ_c x_r a_rc x_c, term by term (the reference).
+    fn double_sum(a: &[f64], x: &[f64]) -> f64 {
+        let n = x.len();
+        (0..n)
             .flat_map(|r| (0..n).map(move |c| (r, c)))
             .map(|(r, c)| x[r] * a[r + n * c] * x[c])
-            .sum();
-        assert!(
-            (q - direct).abs() <= 1e-13 * direct.abs().max(1.0),
-            "{q} {direct}"
-        );
+            .sum()
     }
 }

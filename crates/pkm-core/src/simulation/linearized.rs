@@ -659,12 +659,10 @@ impl LinearizedStepper {
             self.stats.last_residual = residual;
             let tolerance = self.options.residual_tolerance;
             self.stats.check_every = if residual <= tolerance / STRETCH_MARGIN {
-                let longest =
-                    ((MAX_CHECK_SPACING / h).round() as u64).max(self.options.check_interval);
                 self.stats
                     .check_every
                     .saturating_mul(2)
-                    .clamp(self.options.check_interval, longest)
+                    .clamp(self.options.check_interval, self.longest_check_spacing([h]))
             } else {
                 self.options.check_interval
             };
@@ -782,11 +780,7 @@ impl LinearizedStepper {
             require_field("linearized.Γ1", &p.gamma1, n * (m + 1))?;
             require_field("linearized.Γ2", &p.gamma2, n * (m + 1))?;
         }
-        let longest = self
-            .propagators
-            .iter()
-            .map(|p| (MAX_CHECK_SPACING / p.h).round() as u64)
-            .fold(self.options.check_interval, u64::max);
+        let longest = self.longest_check_spacing(self.propagators.iter().map(|p| p.h));
         if self.stats.check_every > longest {
             return Err(Error::parameter(
                 "FMU state linearized.check_every",
@@ -795,6 +789,14 @@ impl LinearizedStepper {
             ));
         }
         require_field("linearized.last_residual", &[self.stats.last_residual], 1)
+    }
+
+    /// The most steps the residual checks may be apart at the step sizes `hs`:
+    /// [`MAX_CHECK_SPACING`] at the smallest step, never fewer than `check_interval`.
+    fn longest_check_spacing(&self, hs: impl IntoIterator<Item = f64>) -> u64 {
+        hs.into_iter()
+            .map(|h| (MAX_CHECK_SPACING / h).round() as u64)
+            .fold(self.options.check_interval, u64::max)
     }
 
     /// A = ∂F/∂y of the current linearisation as a matrix (for tests and diagnostics).
