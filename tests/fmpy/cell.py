@@ -471,6 +471,14 @@ def difference(a, b):
     return out
 
 
+def deviation_at(fine, coarse, fine_step):
+    """The deviation of run `fine` (communication step `fine_step`) at the communication
+    points of run `coarse` (a multiple of it), for comparing a cell with itself at a
+    smaller step."""
+    at = np.searchsorted(np.round(fine.t / fine_step), np.round(coarse.t / fine_step))
+    return fine.deviation[at]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--depth", type=float, default=0.1, help="axial depth of cut a_p (mm)")

@@ -45,8 +45,7 @@ def main():
           f"peak |deviation - deviation(0)| = {peak * 1e6:.2f} um (radau rtol 1e-10, "
           f"{ref_wall:.2f} s wall)")
     fine, _ = run(TIGHT, args.stop, args.depth, STEP / 8)
-    at_h = np.searchsorted(np.round(fine.t / (STEP / 8)), np.round(ref.t / (STEP / 8)))
-    own = np.abs(fine.deviation[at_h] - ref.deviation).max(axis=1) / peak
+    own = np.abs(cell.deviation_at(fine, ref, STEP / 8) - ref.deviation).max(axis=1) / peak
     print(f"the cell itself at h = {STEP:g} against h/8 (radau rtol 1e-10 both): "
           f"{own.max():.2e} of the peak; by tenth "
           + " ".join(f"{x.max():.1e}" for x in np.array_split(own, 10)))

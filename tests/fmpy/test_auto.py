@@ -98,9 +98,8 @@ def test_auto_on_the_chattering_cut_is_within_the_linearized_methods_error_and_t
     peak = np.abs(ref - ref[0]).max()
     err = {k: np.abs(runs[k].deviation - ref).max() / peak for k in ("linearized", "auto")}
     # The cell's own step error: h against h/8 at the communication points of h.
-    fine = runs["tight h/8"]
-    at_h = np.searchsorted(np.round(fine.t / (h / 8)), np.round(runs["tight"].t / (h / 8)))
-    cell_error = np.abs(fine.deviation[at_h] - ref).max() / peak
+    fine = cell.deviation_at(runs["tight h/8"], runs["tight"], h / 8)
+    cell_error = np.abs(fine - ref).max() / peak
     print(f"chattering cut (0.6 mm, {stop} s): peak {peak:.3e} m; error/peak {err}; "
           f"the cell's own error at h = {h:g} (against h/8): {cell_error:.2e}")
     # The cut chatters: the deviation grows to tens of µm.
